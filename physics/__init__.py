@@ -1,0 +1,30 @@
+"""terrainest.physics: terrains, robot rigs (Exudyn multibody models) and sensor models.
+
+Knows terrains and robots and returns `terrainest.Recording` objects; imports neither
+`terrainest.filters` nor the classifiers. Only this package imports exudyn.
+"""
+
+from terrainest.physics.terrain import (
+    SEED_A_TERRAINS,
+    SEED_B_TERRAINS,
+    TERRAINS,
+    Course,
+    Terrain,
+    get_terrain,
+    gibson_ashby_foam,
+)
+from terrainest.physics.sensors import HallSensor, fault_mask, inject_faults, quantise
+
+__all__ = [
+    "Terrain",
+    "TERRAINS",
+    "SEED_A_TERRAINS",
+    "SEED_B_TERRAINS",
+    "Course",
+    "get_terrain",
+    "gibson_ashby_foam",
+    "HallSensor",
+    "quantise",
+    "inject_faults",
+    "fault_mask",
+]

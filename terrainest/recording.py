@@ -1,0 +1,452 @@
+"""The `Recording`: one time-stamped, multi-channel stream of one sensor.
+
+This module is the leaf of the package: it imports nothing of terrainest, and every other
+module may import it. A recording is immutable (its arrays are read-only copies); methods that
+change something return a new recording.
+
+File format (``.npz``, read with ``allow_pickle=False``)
+-------------------------------------------------------
+``t`` float64 (n,), ``signals`` float64 (n, n_channels), ``labels`` unicode (n,), and
+``header``: a 0-d unicode array holding JSON with ``format`` (``"terrainest.recording"``),
+``version``, ``channels``, ``sample_rate``, ``meta`` and ``sha256`` (a digest of the three
+arrays, so a truncated or edited file is refused).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+import zipfile
+from collections import Counter
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+__all__ = ["Recording", "load_recording", "FORMAT", "FORMAT_VERSION"]
+
+FORMAT = "terrainest.recording"
+FORMAT_VERSION = 1
+
+
+def _plain_meta(meta: Mapping[str, Any] | None) -> dict:
+    """Return `meta` as plain JSON values (tuples become lists), or raise ValueError."""
+    if meta is None:
+        return {}
+    if not isinstance(meta, Mapping):
+        raise TypeError(f"meta must be a mapping of plain values, got {type(meta).__name__}")
+    try:
+        text = json.dumps(dict(meta), default=_json_default)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(
+            f"meta must hold only plain values (str, int, float, bool, None, lists, dicts): {exc}"
+        ) from None
+    return json.loads(text)
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"value of type {type(value).__name__} is not a plain value")
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array = np.array(array, copy=True)
+    array.setflags(write=False)
+    return array
+
+
+class Recording:
+    """One stream of one sensor: samples of several channels over time, with terrain labels.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Sample times in seconds, finite and strictly increasing.
+    signals : array_like, shape (n, n_channels)
+        Sensor values in SI units (volts, newtons, radians, ...). NaN marks a lost sample
+        (transient sensor loss); infinities are refused.
+    channels : sequence of str, length n_channels
+        Unique channel names, for example ``("hall_bottom", "hall_middle", "hall_top")``.
+    labels : array_like of str, shape (n,), optional
+        Terrain name of every sample; ``""`` where unknown (the default).
+    sample_rate : float, optional
+        Nominal sample rate in Hz. Default: ``1 / median(diff(t))``.
+    meta : mapping, optional
+        Plain JSON values describing the recording (rig, seed, injected faults, ...).
+
+    Raises
+    ------
+    ValueError
+        If shapes disagree, times are not finite and increasing, a signal is infinite, channel
+        names are missing or repeated, or `meta` is not plain data.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rec = Recording(np.arange(4) / 100.0, np.ones((4, 1)), ("force",), sample_rate=100.0)
+    >>> X, y = rec.windows(2)
+    >>> X.shape
+    (2, 1, 2)
+    """
+
+    __slots__ = ("_t", "_signals", "_channels", "_labels", "_sample_rate", "_meta")
+
+    def __init__(
+        self,
+        t: Any,
+        signals: Any,
+        channels: Sequence[str],
+        labels: Any = None,
+        *,
+        sample_rate: float | None = None,
+        meta: Mapping[str, Any] | None = None,
+    ) -> None:
+        t = np.asarray(t, dtype=float)
+        if t.ndim != 1:
+            raise ValueError(f"t must be one-dimensional (n,), got shape {t.shape}")
+        n = t.shape[0]
+        if n == 0:
+            raise ValueError("a recording needs at least one sample; t is empty")
+        if not np.all(np.isfinite(t)):
+            bad = int(np.flatnonzero(~np.isfinite(t))[0])
+            raise ValueError(f"t must be finite; t[{bad}] = {t[bad]}")
+        if n > 1:
+            dt = np.diff(t)
+            if np.any(dt <= 0):
+                bad = int(np.flatnonzero(dt <= 0)[0])
+                raise ValueError(
+                    f"t must be strictly increasing; t[{bad + 1}] = {t[bad + 1]} "
+                    f"follows t[{bad}] = {t[bad]}"
+                )
+        signals = np.asarray(signals, dtype=float)
+        if signals.ndim == 1:
+            signals = signals[:, None]
+        if signals.ndim != 2 or signals.shape[0] != n:
+            raise ValueError(
+                f"signals must have shape (n, n_channels) with n = len(t) = {n}, "
+                f"got shape {signals.shape}"
+            )
+        if np.any(np.isinf(signals)):
+            row, col = np.argwhere(np.isinf(signals))[0]
+            raise ValueError(
+                f"signals must not be infinite (use NaN for a lost sample); "
+                f"signals[{row}, {col}] = {signals[row, col]}"
+            )
+        if isinstance(channels, str):
+            channels = (channels,)
+        channels = tuple(channels)
+        if not all(isinstance(c, str) and c for c in channels):
+            raise ValueError(f"channels must be non-empty strings, got {channels!r}")
+        if len(channels) != signals.shape[1]:
+            raise ValueError(
+                f"got {len(channels)} channel names for {signals.shape[1]} signal columns"
+            )
+        if len(set(channels)) != len(channels):
+            dup = [c for c, k in Counter(channels).items() if k > 1]
+            raise ValueError(f"channel names must be unique; repeated: {dup}")
+        if labels is None:
+            labels = np.full(n, "", dtype="<U1")
+        else:
+            labels = np.asarray(labels)
+            if labels.ndim == 0:
+                labels = np.full(n, str(labels))
+            if labels.shape != (n,):
+                raise ValueError(f"labels must have shape ({n},), got {labels.shape}")
+            if labels.dtype.kind != "U":
+                if labels.dtype.kind == "O" and all(isinstance(v, str) for v in labels):
+                    labels = labels.astype(str)
+                else:
+                    raise ValueError(
+                        f"labels must be strings (terrain names, '' for unknown), "
+                        f"got dtype {labels.dtype}"
+                    )
+        if sample_rate is None:
+            sample_rate = 1.0 / float(np.median(np.diff(t))) if n > 1 else 1.0
+        try:
+            sample_rate = float(sample_rate)
+        except (TypeError, ValueError):
+            raise ValueError(f"sample_rate must be a number in Hz, got {sample_rate!r}") from None
+        if not (math.isfinite(sample_rate) and sample_rate > 0):
+            raise ValueError(f"sample_rate must be positive and finite, got {sample_rate}")
+        self._t = _readonly(t)
+        self._signals = _readonly(signals)
+        self._channels = channels
+        self._labels = _readonly(labels)
+        self._sample_rate = sample_rate
+        self._meta = _plain_meta(meta)
+
+    # -- attributes -------------------------------------------------------------------------
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times in s, shape (n,)."""
+        return self._t
+
+    @property
+    def signals(self) -> np.ndarray:
+        """Sensor values, shape (n, n_channels); NaN where a sample was lost."""
+        return self._signals
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        """Channel names, in column order of `signals`."""
+        return self._channels
+
+    @property
+    def labels(self) -> np.ndarray:
+        """Terrain name per sample, shape (n,); ``""`` where unknown."""
+        return self._labels
+
+    @property
+    def sample_rate(self) -> float:
+        """Nominal sample rate in Hz."""
+        return self._sample_rate
+
+    @property
+    def meta(self) -> dict:
+        """Plain-JSON metadata (a copy; edit it through `replace`)."""
+        return json.loads(json.dumps(self._meta))
+
+    @property
+    def n_samples(self) -> int:
+        return int(self._t.shape[0])
+
+    @property
+    def n_channels(self) -> int:
+        return int(self._signals.shape[1])
+
+    @property
+    def duration(self) -> float:
+        """Time span in s: ``n_samples / sample_rate``."""
+        return self.n_samples / self._sample_rate
+
+    def __len__(self) -> int:
+        return self.n_samples
+
+    def __repr__(self) -> str:
+        terrains = sorted(set(self._labels.tolist()) - {""})
+        return (
+            f"Recording(n_samples={self.n_samples}, channels={self._channels}, "
+            f"sample_rate={self._sample_rate:g}, duration={self.duration:.2f} s, "
+            f"terrains={terrains})"
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Recording):
+            return NotImplemented
+        return (
+            self._channels == other._channels
+            and self._sample_rate == other._sample_rate
+            and np.array_equal(self._t, other._t)
+            and np.array_equal(self._signals, other._signals, equal_nan=True)
+            and np.array_equal(self._labels, other._labels)
+            and json.dumps(self._meta, sort_keys=True) == json.dumps(other._meta, sort_keys=True)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    # -- derived recordings -----------------------------------------------------------------
+    def replace(self, **changes: Any) -> "Recording":
+        """Return a copy with some of ``t, signals, channels, labels, sample_rate, meta`` changed."""
+        allowed = {"t", "signals", "channels", "labels", "sample_rate", "meta"}
+        unknown = set(changes) - allowed
+        if unknown:
+            raise TypeError(f"replace() got unknown fields {sorted(unknown)}; allowed: {sorted(allowed)}")
+        fields = dict(
+            t=self._t, signals=self._signals, channels=self._channels, labels=self._labels,
+            sample_rate=self._sample_rate, meta=self._meta,
+        )
+        fields.update(changes)
+        return Recording(
+            fields["t"], fields["signals"], fields["channels"], fields["labels"],
+            sample_rate=fields["sample_rate"], meta=fields["meta"],
+        )
+
+    def select(self, channels: Iterable[str]) -> "Recording":
+        """Return the recording restricted to `channels` (in the order given)."""
+        if isinstance(channels, str):
+            channels = [channels]
+        channels = list(channels)
+        missing = [c for c in channels if c not in self._channels]
+        if missing:
+            raise ValueError(f"unknown channels {missing}; this recording has {list(self._channels)}")
+        if not channels:
+            raise ValueError("select() needs at least one channel")
+        idx = [self._channels.index(c) for c in channels]
+        return self.replace(signals=self._signals[:, idx], channels=tuple(channels))
+
+    def between(self, start: float, stop: float) -> "Recording":
+        """Return the samples with ``start <= t < stop`` (seconds)."""
+        mask = (self._t >= start) & (self._t < stop)
+        if not mask.any():
+            raise ValueError(
+                f"no samples in [{start}, {stop}) s; the recording spans "
+                f"[{self._t[0]}, {self._t[-1]}] s"
+            )
+        return self.replace(t=self._t[mask], signals=self._signals[mask], labels=self._labels[mask])
+
+    # -- windows ------------------------------------------------------------------------------
+    def window_starts(self, length: int, step: int | None = None) -> np.ndarray:
+        """Start index of every full window of `length` samples, hop `step` (default `length`)."""
+        length, step = self._check_window_args(length, step)
+        if self.n_samples < length:
+            return np.zeros(0, dtype=int)
+        return np.arange(0, self.n_samples - length + 1, step, dtype=int)
+
+    def _check_window_args(self, length: Any, step: Any) -> tuple[int, int]:
+        if isinstance(length, (bool, np.bool_)) or not isinstance(length, (int, np.integer)):
+            raise TypeError(f"length must be an integer number of samples, got {length!r}")
+        if length < 1:
+            raise ValueError(f"length must be at least 1 sample, got {length}")
+        if step is None:
+            step = length
+        if isinstance(step, (bool, np.bool_)) or not isinstance(step, (int, np.integer)):
+            raise TypeError(f"step must be an integer number of samples, got {step!r}")
+        if step < 1:
+            raise ValueError(f"step must be at least 1 sample, got {step}")
+        return int(length), int(step)
+
+    def windows(self, length: int, step: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Cut the recording into windows.
+
+        Parameters
+        ----------
+        length : int
+            Window length in samples (150 samples = 1.5 s at 100 Hz, seed B's window).
+        step : int, optional
+            Hop between window starts in samples; default `length` (no overlap). Only full
+            windows are returned.
+
+        Returns
+        -------
+        X : ndarray, shape (n_windows, n_channels, length)
+            The panel (aeon/sktime convention); ``X[k, c, j] = signals[start_k + j, c]``.
+        y : ndarray of str, shape (n_windows,)
+            Majority label of each window; a tie goes to the label that occurs first in the
+            window.
+        """
+        starts = self.window_starts(length, step)
+        length = int(length)
+        if starts.size == 0:
+            return (
+                np.zeros((0, self.n_channels, length)),
+                np.zeros(0, dtype=self._labels.dtype),
+            )
+        idx = starts[:, None] + np.arange(length)[None, :]
+        X = np.ascontiguousarray(self._signals[idx].transpose(0, 2, 1))
+        win_labels = self._labels[idx]
+        first = win_labels[:, 0]
+        if np.all(win_labels == first[:, None]):
+            return X, first.copy()
+        y = np.empty(starts.size, dtype=self._labels.dtype)
+        for k, row in enumerate(win_labels):
+            counts = Counter(row.tolist())
+            best = max(counts.values())
+            y[k] = next(v for v in row.tolist() if counts[v] == best)
+        return X, y
+
+    # -- persistence --------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the recording to `path` (``.npz``), atomically: no half file on failure.
+
+        Returns the path written. The suffix ``.npz`` is added when missing.
+        """
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        header = {
+            "format": FORMAT,
+            "version": FORMAT_VERSION,
+            "channels": list(self._channels),
+            "sample_rate": self._sample_rate,
+            "meta": self._meta,
+            "sha256": _digest(self._t, self._signals, self._labels),
+        }
+        arrays = {
+            "t": self._t,
+            "signals": self._signals,
+            "labels": self._labels,
+            "header": np.array(json.dumps(header)),
+        }
+        atomic_savez(path, arrays)
+        return path
+
+
+def _digest(*arrays: np.ndarray) -> str:
+    h = hashlib.sha256()
+    for a in arrays:
+        a = np.ascontiguousarray(a)
+        h.update(str(a.dtype.str).encode())
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def atomic_savez(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> None:
+    """Write `arrays` to the ``.npz`` file `path` through a temporary file and a rename."""
+    path = Path(path)
+    if not path.parent.exists():
+        raise ValueError(f"cannot write {path}: folder {path.parent} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def load_recording(path: str | os.PathLike) -> Recording:
+    """Read a recording written by `Recording.save`.
+
+    Raises
+    ------
+    FileNotFoundError
+        If `path` does not exist.
+    ValueError
+        If the file is not a terrainest recording, is truncated or corrupted, or was edited
+        (its checksum does not match).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no such recording file: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            names = set(data.files)
+            needed = {"t", "signals", "labels", "header"}
+            if not needed <= names:
+                raise ValueError(f"missing arrays {sorted(needed - names)}")
+            header = json.loads(str(data["header"][()]))
+            t, signals, labels = data["t"], data["signals"], data["labels"]
+    except ValueError as exc:
+        raise ValueError(
+            f"{path} is not a readable terrainest recording ({exc}); "
+            "write recordings with Recording.save"
+        ) from None
+    except (zipfile.BadZipFile, OSError, KeyError, EOFError) as exc:
+        raise ValueError(
+            f"{path} is not a terrainest recording or is corrupted/truncated ({type(exc).__name__}: "
+            f"{exc})"
+        ) from None
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise ValueError(f"{path} is not a terrainest recording (format tag missing or foreign)")
+    if header.get("version") != FORMAT_VERSION:
+        raise ValueError(
+            f"{path} has recording format version {header.get('version')}; this terrainest "
+            f"reads version {FORMAT_VERSION}"
+        )
+    if header.get("sha256") != _digest(t, signals, labels):
+        raise ValueError(f"{path} is corrupted: its checksum does not match its contents")
+    return Recording(
+        t, signals, tuple(header["channels"]), labels,
+        sample_rate=header["sample_rate"], meta=header.get("meta", {}),
+    )
