@@ -119,6 +119,11 @@ def _check_fraction(name: str, value: float, upper: float) -> float:
     return value
 
 
+def _stop_time(t: np.ndarray, stop: int, fs: float) -> float:
+    """Exclusive end time of the samples ``[.., stop)``: the next sample's time."""
+    return float(t[stop]) if stop < t.size else float(t[-1] + 1.0 / fs)
+
+
 def inject_faults(
     recording: Recording,
     *,
@@ -190,8 +195,7 @@ def inject_faults(
             s = np.arange(stop - start) / fs
             shape = np.exp(-s / tau) * np.sin(2 * np.pi * freq * s + np.pi / 2)
             signals[start:stop] += shape[:, None] * (bump_amplitude * scale * signs)[None, :]
-            faults.append({"kind": "bump", "start": float(t[start]),
-                           "stop": float(t[stop - 1] + 1.0 / fs)})
+            faults.append({"kind": "bump", "start": float(t[start]), "stop": _stop_time(t, stop, fs)})
 
     if dropout > 0:
         target = int(round(dropout * n))
@@ -216,7 +220,7 @@ def inject_faults(
         signals[lost] = np.nan
         edges = np.diff(np.concatenate([[0], lost.astype(np.int8), [0]]))
         for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
-            faults.append({"kind": "dropout", "start": float(t[a]), "stop": float(t[b - 1] + 1.0 / fs)})
+            faults.append({"kind": "dropout", "start": float(t[a]), "stop": _stop_time(t, int(b), fs)})
 
     meta = recording.meta
     meta["faults"] = list(meta.get("faults", [])) + sorted(faults, key=lambda f: f["start"])

@@ -428,8 +428,9 @@ def load_recording(path: str | os.PathLike) -> Recording:
             header = json.loads(str(data["header"][()]))
             t, signals, labels = data["t"], data["signals"], data["labels"]
     except ValueError as exc:
+        reason = "not an .npz archive of plain arrays" if "pickle" in str(exc) else str(exc)
         raise ValueError(
-            f"{path} is not a readable terrainest recording ({exc}); "
+            f"{path} is not a terrainest recording or is corrupted ({reason}); "
             "write recordings with Recording.save"
         ) from None
     except (zipfile.BadZipFile, OSError, KeyError, EOFError) as exc:

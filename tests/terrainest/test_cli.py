@@ -1,0 +1,81 @@
+"""The command line: terrains, inspect, --help everywhere, errors without tracebacks."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from terrainest import Recording
+from terrainest.cli import build_parser, main
+from terrainest.physics import TERRAINS, inject_faults
+
+
+def test_terrains_table_and_json(capsys):
+    assert main(["terrains"]) == 0
+    out = capsys.readouterr().out
+    for name in TERRAINS:
+        assert name in out
+    assert main(["terrains", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data) == set(TERRAINS)
+    assert data["sand"]["bekker_kphi"] == 1528430.0
+    assert data["floor"]["layer_thickness"] == "inf"
+
+
+def test_terrains_one_and_unknown(capsys):
+    assert main(["terrains", "foam_b"]) == 0
+    out = capsys.readouterr().out
+    assert "Gibson-Ashby" in out and "foam_a" not in out
+    assert main(["terrains", "mud"]) == 2
+    assert "unknown terrain 'mud'" in capsys.readouterr().err
+
+
+def test_inspect_recording(tmp_path, capsys):
+    n = 500
+    rec = Recording(np.arange(n) / 100.0, np.random.default_rng(0).normal(size=(n, 2)), ("a", "b"),
+                    ["floor"] * 300 + ["sand"] * 200, sample_rate=100.0)
+    rec = inject_faults(rec, dropout=0.1, random_state=0)
+    path = rec.save(tmp_path / "r.npz")
+    assert main(["inspect", str(path), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["n_samples"] == n
+    assert summary["labels"] == {"floor": 300, "sand": 200}
+    assert summary["nan_runs"]["samples"] == 50
+    assert summary["channels"] == ["a", "b"]
+    assert main(["inspect", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "50 samples" in out and "floor: 300" in out
+
+
+def test_inspect_csv_and_errors(tmp_path, capsys):
+    p = tmp_path / "log.csv"
+    p.write_text("time,x\n0,1\n0.1,2\n")
+    assert main(["inspect", str(p), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["n_samples"] == 2
+    bad = tmp_path / "bad.npz"
+    bad.write_text("nope")
+    assert main(["inspect", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "not a terrainest recording" in err and "Traceback" not in err
+
+
+def test_every_command_has_help():
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    assert {"terrains", "inspect"} <= set(sub.choices)
+    for name in sub.choices:
+        with pytest.raises(SystemExit) as exc:
+            main([name, "--help"])
+        assert exc.value.code == 0
+
+
+def test_console_script_installed():
+    exe = shutil.which("terrainest") or str(__import__("pathlib").Path(sys.executable).parent / "terrainest")
+    out = subprocess.run([exe, "terrains", "--json"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "foam_d" in json.loads(out.stdout)
