@@ -1,0 +1,259 @@
+"""Safe model files: ``.npz`` (``allow_pickle=False``) plus a JSON description, no pickle.
+
+`save_model` walks a fitted estimator's attributes and stores numeric and text arrays in the
+archive and everything else (parameters, class lists, nested estimators) as JSON. `load_model`
+rebuilds the estimator from that description. Only classes on an allow-list can be rebuilt
+(terrainest's own, and the scikit-learn and filterpy classes terrainest uses), and rebuilding
+runs no code from the file: objects are created with ``cls.__new__`` and their attribute
+dictionary is filled in (frozen dataclasses such as `Terrain` go through their validating
+constructor). A format version and a SHA-256 digest over the description
+and every array make a truncated, edited or foreign file fail with a ValueError.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+import json
+import os
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from terrainest.recording import atomic_savez
+
+__all__ = ["save_model", "load_model", "MODEL_FORMAT", "MODEL_VERSION", "ALLOWED_CLASSES"]
+
+MODEL_FORMAT = "terrainest.model"
+MODEL_VERSION = 1
+
+#: Classes outside terrainest that a model file may contain (module, qualified name).
+ALLOWED_CLASSES: frozenset[str] = frozenset({
+    "sklearn.linear_model._logistic:LogisticRegression",
+    "sklearn.linear_model._ridge:Ridge",
+    "sklearn.preprocessing._data:StandardScaler",
+    "sklearn.covariance._shrunk_covariance:LedoitWolf",
+    "sklearn.covariance._empirical_covariance:EmpiricalCovariance",
+    "sklearn.discriminant_analysis:LinearDiscriminantAnalysis",
+    "filterpy.kalman.kalman_filter:KalmanFilter",
+})
+
+_MARK = "__tn__"
+
+
+def _class_key(cls: type) -> str:
+    return f"{cls.__module__}:{cls.__qualname__}"
+
+
+def _allowed(key: str) -> bool:
+    module = key.split(":", 1)[0]
+    return key in ALLOWED_CLASSES or module == "terrainest" or module.startswith("terrainest.")
+
+
+class _Encoder:
+    def __init__(self) -> None:
+        self.arrays: dict[str, np.ndarray] = {}
+
+    def array(self, a: np.ndarray) -> dict:
+        if a.dtype == object:
+            items = a.ravel().tolist()
+            if not all(isinstance(v, (str, int, float, bool)) or v is None for v in items):
+                raise TypeError("cannot save an object array holding non-plain values")
+            return {_MARK: "objarray", "shape": list(a.shape), "items": items}
+        if a.dtype.kind not in "biufcUS":
+            raise TypeError(f"cannot save an array of dtype {a.dtype}")
+        key = f"a{len(self.arrays)}"
+        self.arrays[key] = np.ascontiguousarray(a)
+        return {_MARK: "array", "key": key}
+
+    def encode(self, obj: Any, where: str) -> Any:
+        if obj is None or isinstance(obj, (bool, str)):
+            return obj
+        if isinstance(obj, (int, float)) and not isinstance(obj, bool):
+            return obj if isinstance(obj, int) else float(obj)
+        if isinstance(obj, np.ndarray):
+            return self.array(obj)
+        if isinstance(obj, np.generic):
+            return {_MARK: "scalar", "dtype": obj.dtype.str, "value": obj.item()} \
+                if obj.dtype.kind in "biufUS" else self.encode(obj.item(), where)
+        if isinstance(obj, (list, tuple)):
+            return {_MARK: "tuple" if isinstance(obj, tuple) else "list",
+                    "items": [self.encode(v, f"{where}[{k}]") for k, v in enumerate(obj)]}
+        if isinstance(obj, dict):
+            if all(isinstance(k, str) for k in obj) and _MARK not in obj:
+                return {k: self.encode(v, f"{where}.{k}") for k, v in obj.items()}
+            return {_MARK: "items", "items": [[self.encode(k, where), self.encode(v, f"{where}[{k!r}]")]
+                                              for k, v in obj.items()]}
+        if isinstance(obj, (set, frozenset)):
+            return {_MARK: "set", "items": [self.encode(v, where) for v in sorted(obj, key=repr)]}
+        if isinstance(obj, np.random.Generator):
+            return {_MARK: "generator", "bit_generator": type(obj.bit_generator).__name__,
+                    "state": self.encode(obj.bit_generator.state, where)}
+        if isinstance(obj, np.dtype):
+            return {_MARK: "dtype", "str": obj.str}
+        cls = type(obj)
+        key = _class_key(cls)
+        if not _allowed(key):
+            raise TypeError(
+                f"cannot save {where}: objects of class {key} are not on terrainest's allow-list"
+            )
+        if dataclasses.is_dataclass(obj) and getattr(cls, "__dataclass_params__").frozen:
+            fields = {f.name: self.encode(getattr(obj, f.name), f"{where}.{f.name}")
+                      for f in dataclasses.fields(obj)}
+            return {_MARK: "frozen", "class": key, "fields": fields}
+        if hasattr(obj, "__getstate_arrays__"):
+            state = obj.__getstate_arrays__()
+        elif hasattr(obj, "__dict__"):
+            state = dict(vars(obj))
+        else:
+            raise TypeError(f"cannot save {where}: {key} has no attribute dictionary")
+        return {_MARK: "object", "class": key,
+                "state": {k: self.encode(v, f"{where}.{k}") for k, v in state.items()}}
+
+
+class _Decoder:
+    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
+        self.arrays = arrays
+
+    def decode(self, node: Any) -> Any:
+        if isinstance(node, list):
+            raise ValueError("malformed model description (bare list)")
+        if not isinstance(node, dict):
+            return node
+        kind = node.get(_MARK)
+        if kind is None:
+            return {k: self.decode(v) for k, v in node.items()}
+        if kind == "array":
+            try:
+                return self.arrays[node["key"]].copy()
+            except KeyError:
+                raise ValueError(f"model file lacks array {node.get('key')!r}") from None
+        if kind == "objarray":
+            out = np.empty(len(node["items"]), dtype=object)
+            out[:] = node["items"]
+            return out.reshape(node["shape"])
+        if kind == "scalar":
+            return np.array(node["value"], dtype=np.dtype(node["dtype"]))[()]
+        if kind == "list":
+            return [self.decode(v) for v in node["items"]]
+        if kind == "tuple":
+            return tuple(self.decode(v) for v in node["items"])
+        if kind == "set":
+            return {self.decode(v) for v in node["items"]}
+        if kind == "items":
+            return {self.decode(k): self.decode(v) for k, v in node["items"]}
+        if kind == "dtype":
+            return np.dtype(node["str"])
+        if kind == "generator":
+            if node["bit_generator"] != "PCG64":
+                raise ValueError(f"unsupported bit generator {node['bit_generator']!r} in model file")
+            bg = np.random.PCG64()
+            bg.state = self.decode(node["state"])
+            return np.random.Generator(bg)
+        if kind in ("object", "frozen"):
+            cls = self._resolve(node["class"])
+            if kind == "frozen":
+                return cls(**{k: self.decode(v) for k, v in node["fields"].items()})
+            obj = cls.__new__(cls)
+            state = {k: self.decode(v) for k, v in node["state"].items()}
+            if hasattr(cls, "__setstate_arrays__"):
+                obj.__setstate_arrays__(state)
+            else:
+                obj.__dict__.update(state)
+            return obj
+        raise ValueError(f"unknown entry kind {kind!r} in model file")
+
+    @staticmethod
+    def _resolve(key: str) -> type:
+        if not isinstance(key, str) or ":" not in key or not _allowed(key):
+            raise ValueError(f"model file names class {key!r}, which terrainest does not load")
+        module, qualname = key.split(":", 1)
+        try:
+            obj: Any = importlib.import_module(module)
+            for part in qualname.split("."):
+                obj = getattr(obj, part)
+        except (ImportError, AttributeError):
+            raise ValueError(f"model file names class {key!r}, which this terrainest lacks") from None
+        if not isinstance(obj, type):
+            raise ValueError(f"model file names {key!r}, which is not a class")
+        return obj
+
+
+def _digest(tree_text: str, arrays: dict[str, np.ndarray]) -> str:
+    h = hashlib.sha256(tree_text.encode())
+    for key in sorted(arrays):
+        a = np.ascontiguousarray(arrays[key])
+        h.update(key.encode())
+        h.update(a.dtype.str.encode())
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def save_model(model: Any, path: "str | os.PathLike") -> Path:
+    """Write a (fitted) estimator to `path` (``.npz`` added when missing), atomically.
+
+    Raises
+    ------
+    TypeError
+        If the model holds an object that cannot be stored safely (the message says where).
+    """
+    enc = _Encoder()
+    tree = enc.encode(model, "model")
+    tree_text = json.dumps(tree, sort_keys=True)
+    header = {"format": MODEL_FORMAT, "version": MODEL_VERSION,
+              "class": _class_key(type(model)), "sha256": _digest(tree_text, enc.arrays)}
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_name(path.name + ".npz")
+    arrays = dict(enc.arrays)
+    arrays["__model__"] = np.array(tree_text)
+    arrays["__header__"] = np.array(json.dumps(header))
+    atomic_savez(path, arrays)
+    return path
+
+
+def load_model(path: "str | os.PathLike") -> Any:
+    """Read a model written by `save_model`.
+
+    Raises
+    ------
+    FileNotFoundError
+        If `path` does not exist.
+    ValueError
+        If the file is not a terrainest model, is truncated or corrupted, was edited (digest
+        mismatch), has another format version, or names a class terrainest does not load.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no such model file: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if "__header__" not in data.files or "__model__" not in data.files:
+                raise ValueError("not a terrainest model file (no model description)")
+            header = json.loads(str(data["__header__"][()]))
+            tree_text = str(data["__model__"][()])
+            arrays = {k: data[k] for k in data.files if k not in ("__header__", "__model__")}
+    except ValueError as exc:
+        reason = "not an .npz archive of plain arrays" if "pickle" in str(exc) else str(exc)
+        raise ValueError(f"{path} is not a terrainest model file or is corrupted ({reason})") from None
+    except (zipfile.BadZipFile, OSError, KeyError, EOFError) as exc:
+        raise ValueError(
+            f"{path} is not a terrainest model file or is corrupted/truncated "
+            f"({type(exc).__name__}: {exc})"
+        ) from None
+    if not isinstance(header, dict) or header.get("format") != MODEL_FORMAT:
+        raise ValueError(f"{path} is not a terrainest model file (foreign format)")
+    if header.get("version") != MODEL_VERSION:
+        raise ValueError(f"{path} has model format version {header.get('version')}; this "
+                         f"terrainest reads version {MODEL_VERSION}")
+    if header.get("sha256") != _digest(tree_text, arrays):
+        raise ValueError(f"{path} failed its integrity check: the file was changed or damaged")
+    try:
+        tree = json.loads(tree_text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path} has a corrupted model description: {exc}") from None
+    return _Decoder(arrays).decode(tree)
