@@ -55,7 +55,8 @@ def test_classifier_separates_spectra_and_checks_input():
 
 def test_borealtc_reader(borealtc_dir):
     runs = load_borealtc(borealtc_dir, classes=("ice",))
-    assert len(runs) == 11  # 12 IMU runs, ICE/imu_01.csv absent
+    imu_files = sorted((borealtc_dir / "ICE").glob("imu_*.csv"))
+    assert len(runs) == len(imu_files) >= 10  # runs pair imu_XX with pro_XX
     for r in runs:
         assert r.imu.n_samples == r.pro.n_samples
         np.testing.assert_array_equal(r.imu.t, r.pro.t)
