@@ -79,6 +79,12 @@ class _Encoder:
         if isinstance(obj, np.generic):
             return {_MARK: "scalar", "dtype": obj.dtype.str, "value": obj.item()} \
                 if obj.dtype.kind in "biufUS" else self.encode(obj.item(), where)
+        if isinstance(obj, tuple) and hasattr(type(obj), "_fields"):
+            key = _class_key(type(obj))
+            if not _allowed(key):
+                raise TypeError(f"cannot save {where}: named tuple {key} is not on terrainest's allow-list")
+            return {_MARK: "namedtuple", "class": key,
+                    "fields": {f: self.encode(getattr(obj, f), f"{where}.{f}") for f in obj._fields}}
         if isinstance(obj, (list, tuple)):
             return {_MARK: "tuple" if isinstance(obj, tuple) else "list",
                     "items": [self.encode(v, f"{where}[{k}]") for k, v in enumerate(obj)]}
@@ -153,6 +159,11 @@ class _Decoder:
             bg = np.random.PCG64()
             bg.state = self.decode(node["state"])
             return np.random.Generator(bg)
+        if kind == "namedtuple":
+            cls = self._resolve(node["class"])
+            if not (issubclass(cls, tuple) and hasattr(cls, "_fields")):
+                raise ValueError(f"model file names {node['class']!r} as a named tuple, which it is not")
+            return cls(**{k: self.decode(v) for k, v in node["fields"].items()})
         if kind in ("object", "frozen"):
             cls = self._resolve(node["class"])
             if kind == "frozen":

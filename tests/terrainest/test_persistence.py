@@ -107,3 +107,12 @@ def test_tampered_truncated_foreign_and_malicious_files(tmp_path):
         load_model(_rewrite(good, tmp_path / "v.npz", version))
     with pytest.raises(FileNotFoundError):
         load_model(tmp_path / "absent.npz")
+
+
+def test_named_tuples_keep_their_class(tmp_path):
+    from terrainest.filters.consistency import ConsistencyResult  # a terrainest NamedTuple
+
+    fields = {f: (1.0 if f != "passed" else True) for f in ConsistencyResult._fields}
+    value = ConsistencyResult(**fields)
+    back = load_model(save_model({"r": value}, tmp_path / "nt.npz"))["r"]
+    assert type(back) is ConsistencyResult and back == value
