@@ -1,0 +1,660 @@
+"""`TerrainEstimator`: measurement models of several sensors fused by a Bayesian terrain filter.
+
+Per window of ``window`` seconds (every ``step`` seconds), each sensor's `SensorModel` gives a
+log-likelihood per hypothesis (known classes, then "new"). These are made robust where model
+outputs become likelihoods:
+
+1. a floor (`terrainest.filters.floor_loglik`) bounds the log-odds one window can add, so a bump
+   cannot flip a confident belief;
+2. tempering by the window's reliability (its valid-sample fraction), so a half-lost window
+   counts half and a lost one not at all;
+3. tempering by a per-sensor fusion weight learned in `fit` from out-of-fold predictions (the
+   exponent that minimises the log loss of the fused per-window posterior), so a miscalibrated
+   or correlated sensor is discounted instead of multiplied in blindly. A sensor whose weight
+   comes out 0 does not count.
+
+The sum over sensors goes to a `terrainest.filters.TerrainFilter` (exact Bayes on what it is
+given, sticky transitions from ``expected_duration``). When "new" is the most probable
+hypothesis for long enough, the estimator creates a new class by seed B's section IV rules:
+windows judged new are buffered; once ``min_new_windows`` (30) are buffered and the last two
+consecutive windows agree, the class ``new_1`` (``new_2``, ...) is created from the buffer, every
+sensor's model is retrained with it, and it is labelled with its estimated physical properties.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from terrainest._rng import as_generator
+from terrainest.alignment import window_grid, windows_at
+from terrainest.filters.likelihood import floor_loglik, temper
+from terrainest.filters.properties import PropertyFilter
+from terrainest.filters.terrain_filter import TerrainFilter
+from terrainest.measurement import SensorModel
+from terrainest.recording import Recording
+
+__all__ = ["TerrainEstimator", "BeliefTrace", "PROPERTY_NAMES", "catalogue_properties"]
+
+NEW = "new"
+PROPERTY_NAMES = ("log10_stiffness", "damping", "roughness_rms")
+_PROPERTY_FLOOR_STD = np.array([0.1, 0.05, 0.0002])
+
+
+def catalogue_properties(name: str) -> np.ndarray | None:
+    """``[log10 youngs_modulus (Pa), damping (s/m), roughness_rms (m)]`` of a catalogue terrain."""
+    from terrainest.physics.terrain import TERRAINS
+
+    terrain = TERRAINS.get(name)
+    if terrain is None:
+        return None
+    return np.array([math.log10(terrain.youngs_modulus), terrain.damping, terrain.roughness_rms])
+
+
+def _default_sensors() -> dict[str, Any]:
+    from terrainest.models.eigen import EigenFeatureClassifier
+    from terrainest.models.esn import EchoStateClassifier
+
+    return {"leg": EchoStateClassifier(readout="onehot"), "whisker": EigenFeatureClassifier()}
+
+
+@dataclass
+class BeliefTrace:
+    """The estimator's belief over one course.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n_windows,)
+        End time of each window (s).
+    hypotheses : tuple of str
+        Known classes, classes created on the way, then "new".
+    probs : ndarray, shape (n_windows, n_hypotheses)
+        Filtered posterior after each window (0 for a class before it was created).
+    map : ndarray of str, shape (n_windows,)
+        Most probable hypothesis per window.
+    truth : ndarray of str, shape (n_windows,)
+        Majority label of each window in the recordings ("" where unlabelled).
+    sensor_probs : dict of str -> ndarray, shape (n_windows, n_hypotheses)
+        Each sensor's own single-window posterior (NaN where it had no measurement).
+    reliability : dict of str -> ndarray, shape (n_windows,)
+        Weight each sensor's window received (fusion weight times valid fraction).
+    properties : ndarray, shape (n_windows, 3)
+        Filtered physical properties `PROPERTY_NAMES` (NaN when unknown).
+    properties_std : ndarray, shape (n_windows, 3)
+    events : list of dict
+        Classes created on the way (window index, time, name, estimated properties).
+    """
+
+    t: np.ndarray
+    hypotheses: tuple[str, ...]
+    probs: np.ndarray
+    map: np.ndarray
+    truth: np.ndarray
+    sensor_probs: dict[str, np.ndarray]
+    reliability: dict[str, np.ndarray]
+    properties: np.ndarray
+    properties_std: np.ndarray
+    property_names: tuple[str, ...] = PROPERTY_NAMES
+    events: list[dict[str, Any]] = field(default_factory=list)
+
+    def accuracy(self, *, settle: float = 0.0, known: Sequence[str] | None = None) -> float:
+        """Fraction of labelled windows whose MAP equals the truth, skipping `settle` seconds
+        after the start and after every true terrain switch. With `known`, a window of a
+        terrain outside `known` counts as correct when the MAP is "new" or a created class."""
+        ok = self.correct(known=known)
+        mask = (self.truth != "") & (self.time_since_switch() >= settle)
+        return float(ok[mask].mean()) if mask.any() else float("nan")
+
+    def correct(self, *, known: Sequence[str] | None = None) -> np.ndarray:
+        if known is None:
+            return self.map == self.truth
+        known = set(known)
+        novel_truth = np.array([t not in known for t in self.truth])
+        novel_map = np.array([m not in known for m in self.map])
+        return np.where(novel_truth, novel_map, self.map == self.truth)
+
+    def time_since_switch(self) -> np.ndarray:
+        """Seconds since the start or the last change of the true terrain, per window."""
+        out = np.empty(self.t.size)
+        start = self.t[0] if self.t.size else 0.0
+        for k in range(self.t.size):
+            if k > 0 and self.truth[k] != self.truth[k - 1]:
+                start = self.t[k - 1]
+            out[k] = self.t[k] - start
+        return out
+
+
+class TerrainEstimator:
+    """Terrain as a latent state: per-sensor measurement models fused by a Bayesian filter.
+
+    Parameters
+    ----------
+    sensors : dict of str -> classifier, optional
+        Unfitted measurement models by sensor name. Default:
+        ``{"leg": EchoStateClassifier(readout="onehot"), "whisker": EigenFeatureClassifier()}``.
+    window : float
+        Window length in s (seed B: 1.5 s).
+    step : float, optional
+        Time between window starts in s; default `window`.
+    new_terrain : bool
+        Keep a "new terrain" hypothesis.
+    expected_duration : float
+        Expected time on one terrain in s (sets the filter's stickiness).
+    floor : float
+        Likelihood floor in (0, 1): one window moves the log-odds by at most ``log(1/floor)``.
+    fusion_weights : "auto" or dict of str -> float
+        Per-sensor tempering exponents; "auto" learns them from out-of-fold predictions.
+    auto_label : bool
+        Create new classes from windows judged new (seed B section IV).
+    min_new_windows : int
+        Buffered new windows needed before a class is created (seed B: 30).
+    retrain_every : int
+        Retrain after this many further windows of a created class (seed B: 20).
+    max_per_class : int
+        Training windows kept per class (a seeded subsample; seed B balances at N = 200).
+    n_folds : int
+        Folds (over recordings) for learning the fusion weights.
+    random_state : int, Generator or None
+
+    Attributes
+    ----------
+    classes_ : tuple of str
+        Known classes, including created ones.
+    models_ : dict of str -> SensorModel
+    fusion_weights_ : dict of str -> float
+    class_properties_ : dict of str -> ndarray (3,)
+        Physical properties of every class with known ones (catalogue or estimated).
+    """
+
+    def __init__(self, *, sensors: Mapping[str, Any] | None = None, window: float = 1.5,
+                 step: float | None = None, new_terrain: bool = True,
+                 expected_duration: float = 15.0, floor: float = 0.05,
+                 fusion_weights: "str | Mapping[str, float]" = "auto", auto_label: bool = True,
+                 min_new_windows: int = 30, retrain_every: int = 20, max_per_class: int = 500,
+                 n_folds: int = 3, random_state: Any = None) -> None:
+        self.sensors = sensors
+        self.window = window
+        self.step = step
+        self.new_terrain = new_terrain
+        self.expected_duration = expected_duration
+        self.floor = floor
+        self.fusion_weights = fusion_weights
+        self.auto_label = auto_label
+        self.min_new_windows = min_new_windows
+        self.retrain_every = retrain_every
+        self.max_per_class = max_per_class
+        self.n_folds = n_folds
+        self.random_state = random_state
+
+    # -- validation -------------------------------------------------------------------------------
+    def _check_params(self) -> None:
+        for name in ("window", "expected_duration"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number of seconds, got {v!r}")
+        if self.step is not None and not (math.isfinite(self.step) and self.step > 0):
+            raise ValueError(f"step must be a positive number of seconds, got {self.step!r}")
+        if not (0 < self.floor < 1):
+            raise ValueError(f"floor must be in (0, 1), got {self.floor!r}")
+        for name in ("min_new_windows", "retrain_every", "max_per_class", "n_folds"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (2 if name == "n_folds" else 1):
+                raise ValueError(f"{name} must be a positive integer (n_folds >= 2), got {v!r}")
+
+    @property
+    def _step(self) -> float:
+        return float(self.step if self.step is not None else self.window)
+
+    def _sensor_specs(self) -> dict[str, Any]:
+        sensors = _default_sensors() if self.sensors is None else dict(self.sensors)
+        if not sensors:
+            raise ValueError("sensors must name at least one measurement model")
+        return sensors
+
+    # -- fit ----------------------------------------------------------------------------------------
+    def fit(self, recordings: Mapping[str, Sequence[Recording]]) -> "TerrainEstimator":
+        """Learn every sensor's measurement model, its novelty calibration and the fusion weights.
+
+        Parameters
+        ----------
+        recordings : dict of str -> list of Recording
+            Labelled recordings per sensor name (every sensor of `sensors` that is given is
+            fitted; sensors without recordings are dropped). Recordings at the same list
+            position of different sensors are taken as time-aligned when their time spans
+            agree, which lets the fusion weights see the sensors' correlation.
+        """
+        self._check_params()
+        specs = self._sensor_specs()
+        if not isinstance(recordings, Mapping) or not recordings:
+            raise ValueError("recordings must map sensor names to lists of labelled Recordings")
+        unknown = set(recordings) - set(specs)
+        if unknown:
+            raise ValueError(f"recordings for unknown sensors {sorted(unknown)}; the estimator's "
+                             f"sensors are {sorted(specs)}")
+        rng = as_generator(self.random_state)
+        self._rng = rng
+        self.sensor_names_ = tuple(s for s in specs if s in recordings)
+        self.channels_, self.sample_rates_ = {}, {}
+        panels: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        for s in self.sensor_names_:
+            recs = list(recordings[s])
+            if not recs or not all(isinstance(r, Recording) for r in recs):
+                raise ValueError(f"recordings[{s!r}] must be a non-empty list of Recordings")
+            channels = recs[0].channels
+            if any(r.channels != channels for r in recs):
+                raise ValueError(f"recordings of sensor {s!r} have different channels")
+            rates = {r.sample_rate for r in recs}
+            if len(rates) != 1:
+                raise ValueError(f"recordings of sensor {s!r} have different sample rates {sorted(rates)}")
+            self.channels_[s] = channels
+            self.sample_rates_[s] = rates.pop()
+            panels[s] = self._cut_training(recs)
+        classes = None
+        for s, (_, y, _) in panels.items():
+            cls = tuple(sorted(set(y.tolist())))
+            if classes is None:
+                classes = cls
+            elif cls != classes:
+                raise ValueError(f"sensor {s!r} was trained on terrains {cls}, others on {classes}; "
+                                 "give every sensor recordings of the same terrains")
+        if len(classes) < 2:
+            raise ValueError("fit needs labelled recordings of at least two terrains")
+        self.classes_ = classes
+        self._train = {s: (X, y) for s, (X, y, _) in panels.items()}
+        self.models_ = {s: self._fit_model(s, *self._balanced(s)) for s in self.sensor_names_}
+        self.fusion_weights_ = self._learn_fusion(panels)
+        self.class_properties_ = {}
+        for k in self.classes_:
+            props = catalogue_properties(k)
+            if props is not None:
+                self.class_properties_[k] = props
+        self.n_created_ = 0
+        self._created = {}
+        self.reset()
+        return self
+
+    def _cut_training(self, recs: list[Recording]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        Xs, ys, keys = [], [], []
+        for i, rec in enumerate(recs):
+            starts = np.arange(rec.t[0], rec.t[-1] + 1.0 / rec.sample_rate - self.window + 1e-9,
+                               self._step)
+            if starts.size == 0:
+                continue
+            X, y = windows_at(rec, starts, self.window)
+            keep = (y != "") & ~np.isnan(X).all(axis=(1, 2))
+            Xs.append(X[keep])
+            ys.append(y[keep])
+            keys.append(np.stack([np.full(starts.size, i), np.round(starts * 1000)], axis=1)[keep])
+        if not Xs or sum(len(y) for y in ys) == 0:
+            raise ValueError("the recordings hold no labelled window; are they shorter than the window?")
+        return np.concatenate(Xs), np.concatenate(ys).astype(str), np.concatenate(keys).astype(np.int64)
+
+    def _balanced(self, sensor: str) -> tuple[np.ndarray, np.ndarray]:
+        """The training windows of `sensor`, at most `max_per_class` per class (seeded subsample)."""
+        X, y = self._train[sensor]
+        keep = []
+        for k in np.unique(y):
+            idx = np.flatnonzero(y == k)
+            if idx.size > self.max_per_class:
+                idx = np.sort(self._rng.choice(idx, self.max_per_class, replace=False))
+            keep.append(idx)
+        keep = np.concatenate(keep)
+        return X[keep], y[keep]
+
+    def _fit_model(self, sensor: str, X: np.ndarray, y: np.ndarray) -> SensorModel:
+        specs = self._sensor_specs()
+        model = SensorModel(specs[sensor], novelty=self.new_terrain,
+                            random_state=int(self._rng.integers(2**31)))
+        return model.fit(X, y)
+
+    def _learn_fusion(self, panels: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> dict[str, float]:
+        if isinstance(self.fusion_weights, Mapping):
+            weights = {s: float(self.fusion_weights.get(s, 1.0)) for s in self.sensor_names_}
+            for s, w in weights.items():
+                if not (math.isfinite(w) and w >= 0):
+                    raise ValueError(f"fusion weight of {s!r} must be >= 0, got {w}")
+            return weights
+        if self.fusion_weights != "auto":
+            raise ValueError(f"fusion_weights must be 'auto' or a dict, got {self.fusion_weights!r}")
+        # Out-of-fold class log-likelihoods of every sensor, keyed by (recording, start).
+        oof: dict[str, dict[tuple[int, int], np.ndarray]] = {}
+        labels: dict[tuple[int, int], str] = {}
+        for s in self.sensor_names_:
+            X, y, keys = panels[s]
+            # contiguous time blocks of every recording, so each fold holds every terrain and
+            # neighbouring (correlated) windows rarely straddle training and test
+            folds = np.zeros(len(keys), dtype=int)
+            for r in np.unique(keys[:, 0]):
+                sel = keys[:, 0] == r
+                t = keys[sel, 1]
+                span = max(t.max() - t.min(), 1)
+                folds[sel] = np.minimum((self.n_folds * (t - t.min())) // (span + 1), self.n_folds - 1)
+            oof[s] = {}
+            for f in range(self.n_folds):
+                test = folds == f
+                train = ~test
+                if not test.any() or len(np.unique(y[train])) != len(self.classes_):
+                    continue  # this fold lacks a class: skip (by-class split below covers it)
+                model = SensorModel(self._sensor_specs()[s], novelty=False,
+                                    random_state=int(self._rng.integers(2**31))).fit(X[train], y[train])
+                ll, _ = model.log_likelihoods(X[test])
+                order = [list(model.classes_).index(k) for k in self.classes_]
+                for key, row, lab in zip(map(tuple, keys[test]), ll[:, order], y[test]):
+                    oof[s][key] = row
+                    labels[key] = lab
+        common = set.intersection(*(set(d) for d in oof.values())) if oof else set()
+        if len(common) < 20:
+            return {s: 1.0 for s in self.sensor_names_}
+        keys = sorted(common)
+        y = np.array([self.classes_.index(labels[k]) for k in keys])
+        L = {s: floor_loglik(np.array([oof[s][k] for k in keys]), self.floor) for s in self.sensor_names_}
+        grid = (0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
+
+        def loss(weights: dict[str, float]) -> float:
+            tot = sum(weights[s] * np.nan_to_num(L[s]) for s in self.sensor_names_)
+            tot = tot - tot.max(axis=1, keepdims=True)
+            logp = tot - np.log(np.exp(tot).sum(axis=1, keepdims=True))
+            return float(-logp[np.arange(len(y)), y].mean())
+
+        weights = {s: 1.0 for s in self.sensor_names_}
+        for _ in range(3):  # coordinate descent over the grid
+            for s in self.sensor_names_:
+                best = min(grid, key=lambda w: loss({**weights, s: w}))
+                weights[s] = best
+        if all(w == 0 for w in weights.values()):
+            weights = {s: 1.0 for s in self.sensor_names_}
+        return weights
+
+    # -- streaming state ----------------------------------------------------------------------------
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "models_"):
+            raise ValueError("this TerrainEstimator is not fitted; call fit(recordings) first")
+
+    def reset(self) -> "TerrainEstimator":
+        """Forget the belief and the streaming buffers (not the learned models)."""
+        self._check_fitted()
+        self.filter_ = TerrainFilter(list(self.classes_), new_terrain=self.new_terrain,
+                                     expected_duration=self.expected_duration, dt=self._step)
+        self.property_filter_ = PropertyFilter(PROPERTY_NAMES, process_std=[0.05, 0.02, 2e-4],
+                                               dt=self._step, initial_mean=[7.0, 0.5, 0.002],
+                                               initial_std=[3.0, 0.5, 0.005])
+        self._new_buffer: dict[str, list[np.ndarray]] = {s: [] for s in self.sensor_names_}
+        if not hasattr(self, "_created"):
+            self._created: dict[str, dict[str, list[np.ndarray]]] = {}
+        self._new_streak = 0
+        self._last_map: str | None = None
+        self._stream: dict[str, np.ndarray] = {}
+        return self
+
+    @property
+    def hypotheses(self) -> tuple[str, ...]:
+        return tuple(self.filter_.hypotheses)
+
+    # -- one window ---------------------------------------------------------------------------------
+    def _measure(self, panels: Mapping[str, np.ndarray]) -> dict[str, Any]:
+        """Every sensor's robust log-likelihoods for a batch of windows, and their fused sum.
+
+        Returns a dict with ``loglik`` (sensor -> (n, H) floored rows, NaN where missing),
+        ``weight`` (sensor -> (n,) tempering weight) and ``total`` ((n, H), NaN rows where no
+        sensor had a measurement).
+        """
+        H = len(self.hypotheses)
+        n = next(iter(panels.values())).shape[0]
+        total = np.zeros((n, H))
+        present = np.zeros(n, dtype=bool)
+        out_ll, out_w = {}, {}
+        for s, X in panels.items():
+            model = self.models_[s]
+            ll, rel = model.log_likelihoods(X)
+            order = [list(model.classes_).index(k) for k in self.classes_]
+            ll = np.concatenate([ll[:, order], ll[:, -1:]], axis=1)
+            if not self.new_terrain:
+                ll = ll[:, :-1]
+            missing = np.isnan(ll).all(axis=1)
+            ll = floor_loglik(np.where(np.isnan(ll), 0.0, ll), self.floor)
+            ll[missing] = np.nan
+            w = np.clip(self.fusion_weights_.get(s, 1.0) * rel, 0.0, 1.0)
+            w[missing] = 0.0
+            total += np.where(missing[:, None], 0.0, ll * w[:, None])
+            present |= w > 0
+            out_ll[s], out_w[s] = ll, w
+        total[~present] = np.nan
+        return {"loglik": out_ll, "weight": out_w, "total": total}
+
+    def _property_measurement(self, weights: np.ndarray, names: Sequence[str]) -> tuple[Any, Any]:
+        """Weighted catalogue properties of `names` and their spread as covariance."""
+        have = [i for i, k in enumerate(names) if k in self.class_properties_]
+        if not have:
+            return None, None
+        w = np.asarray(weights, dtype=float)[have]
+        if not np.isfinite(w).all() or w.sum() <= 1e-9:
+            return None, None
+        w = w / w.sum()
+        theta = np.array([self.class_properties_[names[i]] for i in have])
+        z = w @ theta
+        dev = theta - z
+        return z, (dev.T * w) @ dev + np.diag(_PROPERTY_FLOOR_STD**2)
+
+    def _advance(self, total_row: np.ndarray, panels_row: Mapping[str, np.ndarray]) -> dict[str, Any]:
+        """Filter update for one window, the property filter, and the auto-labelling rules."""
+        row = None if np.isnan(total_row).all() else total_row
+        self.filter_.update(row)
+        post = self.filter_.posterior.copy()
+        hyps = self.hypotheses
+        map_ = hyps[int(np.argmax(post))]
+        self.property_filter_.predict()
+        if self._last_map is not None and map_ != self._last_map:
+            self.property_filter_.inflate(4.0)
+        known = list(self.classes_)
+        z, R = self._property_measurement(post[: len(known)], known)
+        if z is not None:
+            self.property_filter_.update(z, R)
+        event = None
+        if self.auto_label and self.new_terrain:
+            if map_ == NEW:
+                for s, X in panels_row.items():
+                    if not np.isnan(X).all():
+                        self._new_buffer[s].append(X)
+                self._new_streak += 1
+                n_buf = min(len(v) for v in self._new_buffer.values())
+                if n_buf >= self.min_new_windows and self._new_streak >= 2:
+                    event = self._create_class()
+            else:
+                self._new_streak = 0
+                if map_ in self._created:
+                    buf = self._created[map_]
+                    for s, X in panels_row.items():
+                        if not np.isnan(X).all():
+                            buf[s].append(X)
+                    n_buf = min(len(v) for v in buf.values())
+                    if n_buf >= self.retrain_every and self._class_count(map_) < self.max_per_class:
+                        self._add_training(map_, buf)
+                        event = {"name": map_, "kind": "retrained"}
+        self._last_map = map_
+        return {"posterior": post, "map": map_, "event": event,
+                "property_mean": self.property_filter_.mean.copy(),
+                "property_std": self.property_filter_.std.copy()}
+
+    def _class_count(self, name: str) -> int:
+        return int(min(np.sum(self._train[s][1] == name) for s in self.sensor_names_))
+
+    def _add_training(self, name: str, buffers: dict[str, list[np.ndarray]]) -> None:
+        for s in self.sensor_names_:
+            Xb = np.array(buffers[s][-self.max_per_class:])
+            if Xb.size:
+                X, y = self._train[s]
+                self._train[s] = (np.concatenate([X, Xb]), np.concatenate([y, np.full(len(Xb), name)]))
+            buffers[s].clear()
+        for s in self.sensor_names_:
+            self.models_[s] = self._fit_model(s, *self._balanced(s))
+
+    def _create_class(self) -> dict[str, Any]:
+        """Seed B section IV: a new class from the buffered windows; every model retrained."""
+        known = list(self.classes_)
+        z, R = self._buffer_properties(known)
+        self.n_created_ += 1
+        name = f"new_{self.n_created_}"
+        self._add_training(name, self._new_buffer)
+        self.classes_ = tuple(known) + (name,)
+        self.filter_.add_class(name)
+        self._created[name] = {s: [] for s in self.sensor_names_}
+        if z is not None:
+            self.class_properties_[name] = z
+        self._new_streak = 0
+        return {"name": name, "kind": "created",
+                "properties": None if z is None else dict(zip(PROPERTY_NAMES, z.tolist())),
+                "properties_std": None if R is None else dict(zip(PROPERTY_NAMES, np.sqrt(np.diag(R)).tolist()))}
+
+    def _buffer_properties(self, known: list[str]) -> tuple[Any, Any]:
+        """Properties of the buffered new terrain (seed B eq. 8-9 generalised): the sensors'
+        fused mean log-posterior over the known classes weights their properties, so the
+        nearest known terrains weigh most."""
+        total = np.zeros(len(known))
+        seen = False
+        for s in self.sensor_names_:
+            if not self._new_buffer[s]:
+                continue
+            P, rel = self.models_[s].proba(np.array(self._new_buffer[s]))
+            P = P[rel > 0]
+            if P.size:
+                order = [list(self.models_[s].classes_).index(k) for k in known]
+                total += self.fusion_weights_.get(s, 1.0) * np.log(np.clip(P[:, order], 1e-9, 1)).mean(axis=0)
+                seen = True
+        if not seen:
+            return None, None
+        w = np.exp(total - total.max())
+        return self._property_measurement(w / w.sum(), known)
+
+    # -- whole course -------------------------------------------------------------------------------
+    def _check_run_input(self, recordings: Mapping[str, Recording]) -> None:
+        self._check_fitted()
+        if not isinstance(recordings, Mapping) or not recordings:
+            raise ValueError("run needs a dict of sensor name -> Recording")
+        unknown = set(recordings) - set(self.sensor_names_)
+        if unknown:
+            raise ValueError(f"no measurement model for sensors {sorted(unknown)}; fitted sensors: "
+                             f"{list(self.sensor_names_)}")
+        for s, rec in recordings.items():
+            if not isinstance(rec, Recording):
+                raise TypeError(f"recordings[{s!r}] must be a Recording, got {type(rec).__name__}")
+            if rec.channels != self.channels_[s]:
+                raise ValueError(f"sensor {s!r} was fitted on channels {self.channels_[s]}, "
+                                 f"got {rec.channels}")
+            if rec.sample_rate != self.sample_rates_[s]:
+                raise ValueError(f"sensor {s!r} was fitted at {self.sample_rates_[s]} Hz, got "
+                                 f"{rec.sample_rate} Hz; resample it first")
+
+    def run(self, recordings: Mapping[str, Recording], *, reset: bool = True) -> BeliefTrace:
+        """Filter a course: time-aligned recordings, one per sensor (any subset of sensors).
+
+        Windows start at the latest first sample of the recordings and follow every ``step``
+        seconds while all recordings cover them. With `auto_label`, classes created on the way
+        are added to the estimator (as `partial_fit` would).
+        """
+        self._check_run_input(recordings)
+        if reset:
+            self.reset()
+        starts = window_grid(recordings, self.window, self._step)
+        panels, truth = {}, None
+        for s, rec in recordings.items():
+            X, y = windows_at(rec, starts, self.window)
+            panels[s] = X
+            truth = y if truth is None else np.where(truth == "", y, truth)
+        rows = []
+        offset, meas = 0, self._measure(panels)
+        for k in range(starts.size):
+            j = k - offset
+            out = self._advance(meas["total"][j], {s: panels[s][k] for s in panels})
+            out["loglik"] = {s: meas["loglik"][s][j] for s in panels}
+            out["weight"] = {s: float(meas["weight"][s][j]) for s in panels}
+            if out["event"] is not None:
+                out["event"].update({"window": k, "t": float(starts[k] + self.window)})
+                if k + 1 < starts.size:  # the models changed: measure the rest anew
+                    offset, meas = k + 1, self._measure({s: panels[s][k + 1:] for s in panels})
+            rows.append(out)
+        return self._trace(starts + self.window, truth, rows, list(panels))
+
+    def _trace(self, t: np.ndarray, truth: np.ndarray, rows: list[dict], sensors: list[str]) -> BeliefTrace:
+        hyps = self.hypotheses
+        H, n = len(hyps), len(rows)
+
+        def widen(vec: np.ndarray) -> np.ndarray:
+            full = np.zeros(H)
+            if self.new_terrain:
+                full[: vec.size - 1] = vec[:-1]
+                full[-1] = vec[-1]
+            else:
+                full[: vec.size] = vec
+            return full
+
+        probs = np.array([widen(r["posterior"]) for r in rows]) if rows else np.zeros((0, H))
+        sensor_probs, reliability = {}, {}
+        for s in sensors:
+            sp = np.full((n, H), np.nan)
+            for k, r in enumerate(rows):
+                ll = r["loglik"][s]
+                if not np.isnan(ll).all():
+                    p = np.exp(ll - ll.max())
+                    sp[k] = widen(p / p.sum())
+            sensor_probs[s] = sp
+            reliability[s] = np.array([r["weight"][s] for r in rows])
+        return BeliefTrace(
+            t=t, hypotheses=hyps, probs=probs,
+            map=np.array([r["map"] for r in rows], dtype=str), truth=np.asarray(truth).astype(str),
+            sensor_probs=sensor_probs, reliability=reliability,
+            properties=np.array([r["property_mean"] for r in rows]).reshape(n, len(PROPERTY_NAMES)),
+            properties_std=np.array([r["property_std"] for r in rows]).reshape(n, len(PROPERTY_NAMES)),
+            events=[r["event"] for r in rows if r["event"] is not None],
+        )
+
+    # -- streaming ----------------------------------------------------------------------------------
+    def step(self, samples: Mapping[str, Any]) -> list[dict[str, Any]]:
+        """Stream samples at the sensor rate; returns one result per window completed.
+
+        Parameters
+        ----------
+        samples : dict of str -> array, shape (m_s, n_channels_s)
+            New samples of each sensor, covering the same stretch of time (``m_s / rate_s``
+            seconds; NaN = lost). Every fitted sensor must be given.
+
+        Returns
+        -------
+        list of dict
+            For every window completed by these samples: ``posterior`` (over `hypotheses`),
+            ``map``, ``event`` (a created class or None), ``property_mean``, ``property_std``.
+        """
+        self._check_fitted()
+        if set(samples) != set(self.sensor_names_):
+            raise ValueError(f"step needs samples of every fitted sensor {list(self.sensor_names_)}, "
+                             f"got {sorted(samples)}")
+        chunk_s = None
+        for s in self.sensor_names_:
+            a = np.asarray(samples[s], dtype=float)
+            if a.ndim == 1 and len(self.channels_[s]) == 1:
+                a = a[:, None]
+            if a.ndim != 2 or a.shape[1] != len(self.channels_[s]):
+                raise ValueError(f"samples[{s!r}] must have shape (m, {len(self.channels_[s])}), "
+                                 f"got {a.shape}")
+            if np.isinf(a).any():
+                raise ValueError(f"samples[{s!r}] contains infinite values; mark lost samples NaN")
+            dur = a.shape[0] / self.sample_rates_[s]
+            if chunk_s is None:
+                chunk_s = dur
+            elif abs(dur - chunk_s) > 0.5 / min(self.sample_rates_.values()):
+                raise ValueError("step needs the same stretch of time from every sensor "
+                                 f"({chunk_s:.3f} s vs {dur:.3f} s)")
+            prev = self._stream.get(s)
+            self._stream[s] = a if prev is None else np.concatenate([prev, a])
+        results = []
+        lengths = {s: max(1, int(round(self.window * fs))) for s, fs in self.sample_rates_.items()}
+        hops = {s: max(1, int(round(self._step * fs))) for s, fs in self.sample_rates_.items()}
+        while all(self._stream[s].shape[0] >= lengths[s] for s in self.sensor_names_):
+            panel = {s: self._stream[s][: lengths[s]].T[None] for s in self.sensor_names_}
+            meas = self._measure(panel)
+            results.append(self._advance(meas["total"][0], {s: panel[s][0] for s in panel}))
+            for s in self.sensor_names_:  # drop the samples no later window needs
+                self._stream[s] = self._stream[s][hops[s]:]
+        return results
