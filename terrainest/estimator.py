@@ -1,6 +1,6 @@
 """`TerrainEstimator`: measurement models of several sensors fused by a Bayesian terrain filter.
 
-Per window of ``window`` seconds (every ``step`` seconds), each sensor's `SensorModel` gives a
+Per window of ``window`` seconds (every ``hop`` seconds), each sensor's `SensorModel` gives a
 log-likelihood per hypothesis (known classes, then "new"). These are made robust where model
 outputs become likelihoods:
 
@@ -137,8 +137,8 @@ class TerrainEstimator:
         ``{"leg": EchoStateClassifier(readout="onehot"), "whisker": EigenFeatureClassifier()}``.
     window : float
         Window length in s (seed B: 1.5 s).
-    step : float, optional
-        Time between window starts in s; default `window`.
+    hop : float, optional
+        Time between window starts in s; default `window` (no overlap).
     new_terrain : bool
         Keep a "new terrain" hypothesis.
     expected_duration : float
@@ -170,14 +170,14 @@ class TerrainEstimator:
     """
 
     def __init__(self, *, sensors: Mapping[str, Any] | None = None, window: float = 1.5,
-                 step: float | None = None, new_terrain: bool = True,
+                 hop: float | None = None, new_terrain: bool = True,
                  expected_duration: float = 15.0, floor: float = 0.05,
                  fusion_weights: "str | Mapping[str, float]" = "auto", auto_label: bool = True,
                  min_new_windows: int = 30, retrain_every: int = 20, max_per_class: int = 500,
                  n_folds: int = 3, random_state: Any = None) -> None:
         self.sensors = sensors
         self.window = window
-        self.step = step
+        self.hop = hop
         self.new_terrain = new_terrain
         self.expected_duration = expected_duration
         self.floor = floor
@@ -195,8 +195,8 @@ class TerrainEstimator:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number of seconds, got {v!r}")
-        if self.step is not None and not (math.isfinite(self.step) and self.step > 0):
-            raise ValueError(f"step must be a positive number of seconds, got {self.step!r}")
+        if self.hop is not None and not (math.isfinite(self.hop) and self.hop > 0):
+            raise ValueError(f"hop must be a positive number of seconds, got {self.hop!r}")
         if not (0 < self.floor < 1):
             raise ValueError(f"floor must be in (0, 1), got {self.floor!r}")
         for name in ("min_new_windows", "retrain_every", "max_per_class", "n_folds"):
@@ -206,7 +206,7 @@ class TerrainEstimator:
 
     @property
     def _step(self) -> float:
-        return float(self.step if self.step is not None else self.window)
+        return float(self.hop if self.hop is not None else self.window)
 
     def _sensor_specs(self) -> dict[str, Any]:
         sensors = _default_sensors() if self.sensors is None else dict(self.sensors)
@@ -550,7 +550,7 @@ class TerrainEstimator:
     def run(self, recordings: Mapping[str, Recording], *, reset: bool = True) -> BeliefTrace:
         """Filter a course: time-aligned recordings, one per sensor (any subset of sensors).
 
-        Windows start at the latest first sample of the recordings and follow every ``step``
+        Windows start at the latest first sample of the recordings and follow every ``hop``
         seconds while all recordings cover them. With `auto_label`, classes created on the way
         are added to the estimator (as `partial_fit` would).
         """

@@ -14,8 +14,9 @@ hypothesis (the known classes, then ``"new"``):
   never-seen terrain, as in seed B's Table I protocol).
 
 Windows with too few valid samples are reported as missing (all-NaN rows); partly lost windows
-are filled by linear interpolation before classification, and their reliability (valid
-fraction) is returned so that the estimator can temper them.
+are filled by repeating their valid samples (`fill_gaps`) before classification, their
+novelty evidence is used only when at least ``novelty_min_valid`` of the window is valid, and
+their reliability (valid fraction) is returned so that the estimator can temper them.
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ from typing import Any
 import numpy as np
 from sklearn.base import clone
 from sklearn.covariance import LedoitWolf
-from sklearn.decomposition import PCA
 from sklearn.linear_model import LogisticRegression
 from sklearn.preprocessing import StandardScaler
 
@@ -43,19 +43,25 @@ def valid_fraction(X: np.ndarray) -> np.ndarray:
 
 
 def fill_gaps(X: np.ndarray) -> np.ndarray:
-    """Fill NaN samples by linear interpolation along time (edges hold the nearest valid value).
+    """Fill lost samples by repeating the window's valid samples (all channels together).
 
-    Channels without any valid sample in a window become 0.
+    The valid time steps of a window (those where every channel is valid), in their order, are
+    tiled to the window's length. Unlike interpolation, this keeps the window's amplitude
+    distribution, spectrum and channel covariance close to those of the valid part (only the
+    splices are new), which is what the terrain features measure. A window without any valid
+    time step becomes 0.
     """
-    if not np.isnan(X).any():
+    lost = np.isnan(X).any(axis=1)
+    if not lost.any():
         return X
     out = X.copy()
-    n, c, length = X.shape
-    grid = np.arange(length)
-    for i, k in zip(*np.nonzero(np.isnan(X).any(axis=2))):
-        row = X[i, k]
-        ok = ~np.isnan(row)
-        out[i, k] = np.interp(grid, grid[ok], row[ok]) if ok.any() else 0.0
+    length = X.shape[2]
+    for i in np.flatnonzero(lost.any(axis=1)):
+        valid = np.flatnonzero(~lost[i])
+        if valid.size == 0:
+            out[i] = 0.0
+            continue
+        out[i] = X[i][:, valid[np.arange(length) % valid.size]]
     return out
 
 
@@ -101,8 +107,6 @@ class FeatureNovelty:
 
     Parameters
     ----------
-    n_dims : int
-        Dimensions kept by PCA of the standardised features.
     ridge : float
         Added to every class covariance (in standardised units).
     random_state : int, Generator or None
@@ -114,8 +118,7 @@ class FeatureNovelty:
         Slope and intercept of ``log-odds(new) = a * score + b``.
     """
 
-    def __init__(self, *, n_dims: int = 8, ridge: float = 1e-3, random_state: Any = None) -> None:
-        self.n_dims = n_dims
+    def __init__(self, *, ridge: float = 1e-3, random_state: Any = None) -> None:
         self.ridge = ridge
         self.random_state = random_state
 
@@ -128,10 +131,7 @@ class FeatureNovelty:
             raise ValueError("novelty calibration needs at least three known terrains "
                              "(each is held out in turn)")
         self.scaler_ = StandardScaler().fit(F)
-        S = self.scaler_.transform(F)
-        d = int(min(self.n_dims, S.shape[1], S.shape[0] - 1))
-        self.pca_ = PCA(n_components=d, svd_solver="full").fit(S)
-        Z = self.pca_.transform(S)
+        Z = self.scaler_.transform(F)
         self.gaussians_ = _Gaussians(Z, y, self.classes_, self.ridge)
         known, novel = [], []
         halves = rng.random(len(y)) < 0.5
@@ -152,7 +152,7 @@ class FeatureNovelty:
 
     def score(self, F: np.ndarray) -> np.ndarray:
         """Negative log density of the known-terrain mixture, shape (n,)."""
-        return self.gaussians_.score(self.pca_.transform(self.scaler_.transform(F)))
+        return self.gaussians_.score(self.scaler_.transform(F))
 
     def log_ratio(self, F: np.ndarray) -> np.ndarray:
         """``log p(F | new) - log p(F | known)`` (nats), shape (n,): positive means "new"."""
@@ -172,14 +172,17 @@ class SensorModel:
         when the classifier has one (e.g. eigen-features), else `spectral_features`.
     min_valid : float
         Windows with a smaller fraction of valid samples are treated as missing.
+    novelty_min_valid : float
+        Windows with a smaller valid fraction give no novelty evidence ("new" column 0).
     random_state : int, Generator or None
     """
 
     def __init__(self, classifier: Any, *, novelty: bool = True, min_valid: float = 0.3,
-                 random_state: Any = None) -> None:
+                 novelty_min_valid: float = 0.8, random_state: Any = None) -> None:
         self.classifier = classifier
         self.novelty = novelty
         self.min_valid = min_valid
+        self.novelty_min_valid = novelty_min_valid
         self.random_state = random_state
 
     def _features(self, X: np.ndarray) -> np.ndarray:
@@ -240,5 +243,8 @@ class SensorModel:
             P_ok /= P_ok.sum(axis=1, keepdims=True)
             out[ok, :-1] = posterior_to_loglik(P_ok, self.class_prior_)
             if self.novelty_ is not None:
-                out[ok, -1] = self.novelty_.log_ratio(self._features(fill_gaps(X[ok])))
+                nov = rel >= self.novelty_min_valid
+                out[ok, -1] = 0.0
+                if nov.any():
+                    out[nov, -1] = self.novelty_.log_ratio(self._features(fill_gaps(X[nov])))
         return out, rel

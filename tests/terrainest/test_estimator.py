@@ -1,0 +1,157 @@
+"""TerrainEstimator on synthetic sensors: fusion, missing data, novelty, streaming, auto-labelling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from terrainest import Recording
+from terrainest.estimator import BeliefTrace, TerrainEstimator
+from terrainest.models.spectral import SpectralFeatureClassifier
+from terrainest.physics import inject_faults
+
+FREQ = {"a": 4.0, "b": 9.0, "c": 16.0, "d": 27.0}
+FS = 100.0
+
+
+def synth(course, seed, channels=2, noise=1.0):
+    """Sine at a terrain's frequency (random amplitude and phase every second) plus noise."""
+    rng = np.random.default_rng(seed)
+    sig, labels = [], []
+    for name, seconds in course:
+        n = int(seconds * FS)
+        t = np.arange(n) / FS
+        amp = np.repeat(rng.uniform(0.5, 1.5, size=(int(np.ceil(seconds)) + 1, channels)), int(FS), axis=0)[:n]
+        phase = np.repeat(rng.uniform(0, 2 * np.pi, size=(int(np.ceil(seconds)) + 1, channels)), int(FS), axis=0)[:n]
+        s = amp * np.sin(2 * np.pi * FREQ[name] * t[:, None] + phase) + noise * rng.normal(size=(n, channels))
+        sig.append(s)
+        labels += [name] * n
+    sig = np.concatenate(sig)
+    t = np.arange(sig.shape[0]) / FS
+    return Recording(t, sig, tuple(f"ch{k}" for k in range(channels)), labels, sample_rate=FS)
+
+
+def training(seed=0, seconds=120.0):
+    return {s: [synth([(k, seconds)], seed + 10 * i + j) for j, k in enumerate("abc")]
+            for i, s in enumerate(("s1", "s2"))}
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
+                                    "s2": SpectralFeatureClassifier(n_bands=8)},
+                           window=1.0, expected_duration=10.0, auto_label=False, random_state=0)
+    return est.fit(training())
+
+
+def course_recordings(course, seed):
+    return {"s1": synth(course, seed), "s2": synth(course, seed + 1)}
+
+
+def test_fit_attributes(fitted):
+    assert fitted.classes_ == ("a", "b", "c")
+    assert fitted.hypotheses == ("a", "b", "c", "new")
+    assert set(fitted.fusion_weights_) == {"s1", "s2"}
+    assert all(0 <= w <= 1 for w in fitted.fusion_weights_.values())
+    assert fitted.models_["s1"].novelty_ is not None
+
+
+def test_run_tracks_switches_and_is_a_distribution(fitted):
+    course = [("a", 12.0), ("b", 12.0), ("c", 12.0)]
+    trace = fitted.run(course_recordings(course, 100))
+    assert isinstance(trace, BeliefTrace)
+    assert trace.probs.shape == (36, 4)
+    np.testing.assert_allclose(trace.probs.sum(axis=1), 1.0, atol=1e-9)
+    assert np.all(np.isfinite(trace.probs)) and np.all(trace.probs >= 0)
+    assert trace.accuracy(settle=3.0) >= 0.95
+    assert trace.t[0] == pytest.approx(1.0) and np.all(np.diff(trace.t) == pytest.approx(1.0))
+    assert set(trace.sensor_probs) == {"s1", "s2"}
+
+
+def test_never_seen_terrain_is_called_new(fitted):
+    course = [("a", 10.0), ("d", 20.0)]
+    trace = fitted.run(course_recordings(course, 200))
+    late = trace.time_since_switch() >= 3.0
+    novel = (trace.truth == "d") & late
+    assert np.mean(trace.map[novel] == "new") >= 0.9
+    assert np.mean(trace.map[(trace.truth == "a") & late] == "new") <= 0.1
+
+
+def test_dropout_windows_are_predict_only_and_belief_survives(fitted):
+    course = [("b", 30.0)]
+    recs = course_recordings(course, 300)
+    lossy = {s: inject_faults(r, dropout=0.4, random_state=k) for k, (s, r) in enumerate(recs.items())}
+    trace = fitted.run(lossy)
+    assert np.all(np.isfinite(trace.probs))
+    assert trace.accuracy(settle=3.0) >= 0.9
+    # a window with no valid sample of any sensor gives weight 0 to both sensors
+    lost = np.isnan(lossy["s1"].signals).any(axis=1) & np.isnan(lossy["s2"].signals).any(axis=1)
+    assert lost.any()
+    assert min(trace.reliability["s1"].min(), trace.reliability["s2"].min()) < 1.0
+
+
+def test_subset_of_sensors(fitted):
+    recs = course_recordings([("c", 10.0)], 400)
+    trace = fitted.run({"s2": recs["s2"]})
+    assert set(trace.sensor_probs) == {"s2"}
+    assert trace.accuracy(settle=3.0) >= 0.9
+
+
+def test_step_streaming_equals_run(fitted):
+    recs = course_recordings([("a", 6.0), ("c", 6.0)], 500)
+    trace = fitted.run(recs)
+    fitted.reset()
+    posts = []
+    for k in range(0, 1200, 37):  # uneven chunks of 0.37 s
+        chunk = {s: r.signals[k:k + 37] for s, r in recs.items()}
+        posts += [out["posterior"] for out in fitted.step(chunk)]
+    posts = np.array(posts)
+    assert posts.shape == trace.probs.shape
+    np.testing.assert_allclose(posts, trace.probs, atol=1e-12)
+
+
+def test_deterministic():
+    tr = training(seed=7, seconds=20.0)
+    kw = dict(sensors={"s1": SpectralFeatureClassifier(n_bands=6)}, window=1.0, auto_label=False)
+    a = TerrainEstimator(random_state=3, **kw).fit({"s1": tr["s1"]})
+    b = TerrainEstimator(random_state=3, **kw).fit({"s1": tr["s1"]})
+    rec = {"s1": synth([("a", 5.0), ("b", 5.0)], 9)}
+    np.testing.assert_array_equal(a.run(rec).probs, b.run(rec).probs)
+
+
+def test_auto_label_creates_a_class_from_a_new_terrain():
+    est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8)}, window=1.0,
+                           expected_duration=10.0, min_new_windows=10, retrain_every=5,
+                           random_state=0)
+    est.fit({"s1": training()["s1"]})
+    trace = est.run({"s1": synth([("a", 5.0), ("d", 40.0)], 600)})
+    created = [e for e in trace.events if e["kind"] == "created"]
+    assert len(created) == 1 and created[0]["name"] == "new_1"
+    assert est.classes_ == ("a", "b", "c", "new_1")
+    assert trace.hypotheses == ("a", "b", "c", "new_1", "new")
+    late = trace.t > created[0]["t"] + 5
+    assert np.mean(trace.map[late] == "new_1") >= 0.8
+    np.testing.assert_allclose(trace.probs.sum(axis=1), 1.0, atol=1e-9)
+
+
+def test_bad_input(fitted):
+    with pytest.raises(ValueError, match="unknown sensors"):
+        TerrainEstimator(sensors={"s1": SpectralFeatureClassifier()}).fit({"zz": training()["s1"]})
+    with pytest.raises(ValueError, match="not fitted"):
+        TerrainEstimator(sensors={"s1": SpectralFeatureClassifier()}).run({"s1": synth([("a", 3)], 0)})
+    with pytest.raises(ValueError, match="window"):
+        TerrainEstimator(sensors={"s1": SpectralFeatureClassifier()}, window=-1).fit({"s1": training()["s1"]})
+    with pytest.raises(ValueError, match="no measurement model"):
+        fitted.run({"other": synth([("a", 3)], 0)})
+    with pytest.raises(ValueError, match="channels"):
+        fitted.run({"s1": synth([("a", 3)], 0, channels=3)})
+    with pytest.raises(ValueError, match="less than one window"):
+        short = synth([("a", 0.5)], 0)
+        fitted.run({"s1": short, "s2": short})
+    with pytest.raises(ValueError, match="every fitted sensor"):
+        fitted.step({"s1": np.zeros((10, 2))})
+    with pytest.raises(ValueError, match="shape"):
+        fitted.step({"s1": np.zeros((10, 3)), "s2": np.zeros((10, 2))})
+    with pytest.raises(ValueError, match="two terrains"):
+        one = {"s1": [synth([("a", 10.0)], 0)]}
+        TerrainEstimator(sensors={"s1": SpectralFeatureClassifier()}).fit(one)
