@@ -129,6 +129,192 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- simulate ---------------------------------------------------------------------------------
+def _course_from_args(args: argparse.Namespace) -> Any:
+    from terrainest.physics.terrain import Course, get_terrain
+
+    if (args.terrain is None) == (args.course is None):
+        raise ValueError("give exactly one of --terrain NAME or --course FILE")
+    if args.course is not None:
+        course = Course.load(args.course)
+        return course if args.seconds is None else course.fit_to(args.seconds)
+    if args.seconds is None:
+        raise ValueError("--seconds is required with --terrain")
+    return Course.of(get_terrain(args.terrain), args.seconds)
+
+
+def _rig_params(args: argparse.Namespace) -> dict[str, Any]:
+    params: dict[str, Any] = {"sample_rate": args.sample_rate}
+    if args.rig == "whisker":
+        params["speed"] = args.speed
+    elif args.speed is not None and args.speed != 0.2:
+        raise ValueError("--speed applies to the whisker rig only")
+    if args.rig == "whisker" and args.speed is None:
+        params["speed"] = 0.2
+    return params
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import time
+
+    from terrainest.datasets import make_rig
+
+    course = _course_from_args(args)
+    rig = make_rig(args.rig, **_rig_params(args))
+    out = Path(args.out)
+    if not out.parent.exists():
+        raise ValueError(f"cannot write {out}: folder {out.parent} does not exist")
+    t0 = time.perf_counter()
+    rec = rig.simulate(course, random_state=args.seed)
+    wall = time.perf_counter() - t0
+    path = rec.save(out)
+    summary = {"file": str(path), "rig": args.rig, "seconds": course.duration,
+               "n_samples": rec.n_samples, "channels": list(rec.channels),
+               "terrains": [t.name for t in course.terrains], "seed": args.seed,
+               "wall_s": wall, "real_time_factor": course.duration / wall if wall > 0 else None}
+    if args.plot:
+        from terrainest.plotting import plot_recording
+
+        summary["plot"] = str(plot_recording(rec, args.plot))
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"wrote {path}: {rec.n_samples} samples of {', '.join(rec.channels)} over "
+              f"{course.duration:g} s ({', '.join(summary['terrains'])}), "
+              f"{summary['real_time_factor']:.0f}x real time")
+        if args.plot:
+            print(f"plot: {summary['plot']}")
+    return 0
+
+
+# -- dataset ----------------------------------------------------------------------------------
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise ValueError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _ints(text: str) -> tuple[int, ...]:
+    out = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        if "-" in part:
+            a, b = part.split("-", 1)
+            out.extend(range(int(a), int(b) + 1))
+        else:
+            out.append(int(part))
+    return tuple(out)
+
+
+def _cmd_dataset(args: argparse.Namespace) -> int:
+    import time
+
+    from terrainest.datasets import DatasetConfig, generate_dataset
+    from terrainest.physics.terrain import SEED_A_TERRAINS, SEED_B_TERRAINS
+
+    if args.terrains is None:
+        terrains = SEED_B_TERRAINS if args.rig == "whisker" else SEED_A_TERRAINS
+    else:
+        terrains = tuple(t.strip() for t in args.terrains.split(",") if t.strip())
+    speeds = None
+    if args.rig == "whisker":
+        speeds = _floats(args.speeds) if args.speeds else (0.2,)
+    elif args.speeds:
+        raise ValueError("--speeds applies to the whisker rig only")
+    try:
+        seeds = _ints(args.seeds)
+    except ValueError:
+        raise ValueError(f"--seeds must be integers like 0,1,2 or 0-4, got {args.seeds!r}") from None
+    config = DatasetConfig(rig=args.rig, terrains=terrains, seconds=args.seconds, seeds=seeds,
+                           speeds=speeds, sample_rate=args.sample_rate)
+    t0 = time.perf_counter()
+    folder = generate_dataset(config, args.out, workers=args.workers, scheduler=args.scheduler,
+                              progress=not args.json)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    summary = {"folder": str(folder), "digest": manifest["digest"], "files": len(manifest["files"]),
+               "simulated_s": len(manifest["files"]) * config.seconds,
+               "wall_s": time.perf_counter() - t0}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"dataset {folder}: {summary['files']} recordings, {summary['simulated_s']:g} simulated s "
+              f"in {summary['wall_s']:.1f} s (config {summary['digest'][:12]})")
+    return 0
+
+
+# -- bench --------------------------------------------------------------------------------------
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from terrainest.bench import format_table, run_benchmarks
+
+    only = [s.strip() for s in args.only.split(",")] if args.only else None
+    report = run_benchmarks(quick=args.quick, only=only,
+                            progress=None if args.json else (lambda m: print(f"... {m}", file=sys.stderr)))
+    if args.json:
+        print(json.dumps({**report["results"], "goals": report["goals"], "machine": report["machine"],
+                          "quick": report["quick"]}, indent=2))
+    else:
+        print(format_table(report))
+    return 0
+
+
+# -- evaluate -----------------------------------------------------------------------------------
+PROTOCOLS = {
+    "borealtc": "terrainest.evaluation.borealtc",
+}
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    import importlib
+
+    if args.protocol not in PROTOCOLS:
+        raise ValueError(f"unknown protocol {args.protocol!r}; choose one of {sorted(PROTOCOLS)}")
+    module = importlib.import_module(PROTOCOLS[args.protocol])
+    kwargs: dict[str, Any] = {"seed": args.seed}
+    if args.data is not None:
+        kwargs["data"] = args.data
+    if args.quick:
+        kwargs["quick"] = True
+    import inspect
+
+    accepted = inspect.signature(module.run).parameters
+    for key in list(kwargs):
+        if key not in accepted:
+            if key == "quick":
+                kwargs.pop(key)
+            else:
+                raise ValueError(f"protocol {args.protocol!r} does not take --{key}")
+    if "progress" in accepted:
+        kwargs["progress"] = not args.json
+    result = module.run(**kwargs)
+    if args.out:
+        Path(args.out).write_text(json.dumps(result, indent=2))
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(_format_result(result))
+    return 0
+
+
+def _format_result(result: Any, indent: int = 0) -> str:
+    pad = "  " * indent
+    lines = []
+    if isinstance(result, dict):
+        for k, v in result.items():
+            if isinstance(v, dict):
+                lines.append(f"{pad}{k}:")
+                lines.append(_format_result(v, indent + 1))
+            elif isinstance(v, list) and len(v) > 12:
+                lines.append(f"{pad}{k}: [{len(v)} values]")
+            else:
+                lines.append(f"{pad}{k}: {_fmt(v) if isinstance(v, float) else v}")
+    else:
+        lines.append(f"{pad}{result}")
+    return "\n".join(lines)
+
+
 # -- parser -----------------------------------------------------------------------------------
 Command = Callable[[argparse.Namespace], int]
 
@@ -157,6 +343,56 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--time", default="time", help="time column of a CSV log (default: time)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_cmd_inspect)
+
+    p = sub.add_parser("simulate", help="simulate a rig over a terrain or a course",
+                       description="Simulate the whisker or leg rig and write a recording (.npz).")
+    p.add_argument("--rig", choices=["whisker", "leg"], required=True)
+    p.add_argument("--terrain", help="catalogue terrain name (see `terrainest terrains`)")
+    p.add_argument("--course", help='JSON course file: {"segments": [{"terrain": ..., "duration": s}]}')
+    p.add_argument("--seconds", type=float, help="duration in s (cuts or repeats a course)")
+    p.add_argument("--speed", type=float, default=None, help="robot speed in m/s (whisker; default 0.2)")
+    p.add_argument("--sample-rate", type=float, default=100.0, help="output rate in Hz (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--out", required=True, help="output recording file (.npz)")
+    p.add_argument("--plot", help="also write a PNG plot of the channels")
+    p.add_argument("--json", action="store_true", help="print a JSON summary")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("dataset", help="generate a dataset of simulated recordings",
+                       description="Simulate one recording per (terrain, speed, seed) into a folder "
+                                   "with a manifest; identical whatever the number of workers, "
+                                   "atomic writes, reruns reuse complete files.")
+    p.add_argument("--rig", choices=["whisker", "leg"], required=True)
+    p.add_argument("--terrains", help="comma-separated terrain names (default: the rig's seed terrains)")
+    p.add_argument("--speeds", help="comma-separated speeds in m/s (whisker; default 0.2)")
+    p.add_argument("--seconds", type=float, default=600.0, help="seconds per recording (default 600)")
+    p.add_argument("--seeds", default="0", help="seeds, e.g. 0,1,2 or 0-4 (default 0)")
+    p.add_argument("--sample-rate", type=float, default=100.0)
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786) or 'local' "
+                                       "(needs the dask extra)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_dataset)
+
+    p = sub.add_parser("evaluate", help="run an evaluation protocol",
+                       description="Run an evaluation protocol; every protocol reruns with one "
+                                   "command and a seed.")
+    p.add_argument("--protocol", required=True, choices=sorted(PROTOCOLS))
+    p.add_argument("--data", help="data folder the protocol reads (e.g. BorealTC)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quick", action="store_true", help="a smaller, faster version")
+    p.add_argument("--out", help="also write the JSON result to this file")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser("bench", help="measure the speed benchmarks",
+                       description="Measure every speed claim: medians over repeats, the machine "
+                                   "described; a table for people, JSON for machines.")
+    p.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs")
+    p.add_argument("--only", help="comma-separated subset: esn,filter,eigen,whisker,leg,dataset")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_bench)
     return parser
 
 
