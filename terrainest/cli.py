@@ -263,6 +263,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 # -- evaluate -----------------------------------------------------------------------------------
 PROTOCOLS = {
     "borealtc": "terrainest.evaluation.borealtc",
+    "filter": "terrainest.evaluation.filter_study",
+    "seed-a": "terrainest.evaluation.seed_a",
+    "seed-b": "terrainest.evaluation.seed_b",
+    "whisker-calibration": "terrainest.evaluation.whisker_calibration",
+    "leg-calibration": "terrainest.evaluation.leg_calibration",
 }
 
 

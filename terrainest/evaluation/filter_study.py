@@ -1,0 +1,127 @@
+"""Protocol ``filter``: the fused terrain filter on simulated courses, with faults and a new terrain.
+
+Setup: `TerrainEstimator` with the default measurement models (leg: `EchoStateClassifier`,
+whisker: `EigenFeatureClassifier`) is trained on single-terrain recordings of every known
+terrain from both rigs (training seeds). Test courses are random sequences of 5-30 s segments
+over the known terrains, driven by both rigs (other seeds). Conditions:
+
+- ``clean``; ``dropout`` (20% of each sensor's samples lost in 0.1-1 s gaps); ``bumps`` (0.2
+  impulsive disturbances per second); ``both`` (dropout and bumps);
+- ``novel`` and ``novel_faults``: courses in which a terrain never seen in training takes about a
+  quarter of the time, clean and with both faults.
+
+Metrics per condition (steady state = windows at least ``settle`` s after a switch): per-window
+accuracy of each single-window classifier; filtered accuracy per sensor and fused; median
+switch latency; expected calibration error of the fused posterior; new-terrain recall and
+false-alarm rate.
+
+Rerun: ``terrainest evaluate --protocol filter --seed 0 --json`` (``--quick`` for a smaller
+version).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from terrainest._rng import as_generator
+
+__all__ = ["run", "score_trace"]
+
+
+def score_trace(trace: Any, known: Sequence[str], *, settle: float) -> dict[str, np.ndarray]:
+    """Per-window scoring arrays of one belief trace."""
+    known = list(known)
+    steady = trace.time_since_switch() >= settle
+    novel_truth = np.array([t not in known for t in trace.truth])
+    hyps = list(trace.hypotheses)
+    target = np.array([hyps.index("new") if nt else hyps.index(t) for t, nt in zip(trace.truth, novel_truth)])
+    return {"steady": steady, "novel": novel_truth, "correct": trace.correct(known=known),
+            "target": target, "called_new": np.array([m not in known for m in trace.map])}
+
+
+def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
+        known: Sequence[str] | None = None, train_seconds: float | None = None,
+        n_courses: int | None = None, course_seconds: float | None = None,
+        dropout: float = 0.2, bumps: float = 0.2, settle: float = 3.0,
+        progress: bool = False) -> dict[str, Any]:
+    """Run the filter study; returns plain JSON-ready numbers per condition."""
+    from terrainest.estimator import TerrainEstimator
+    from terrainest.evaluation.common import (random_course, simulate_course, switch_latencies,
+                                              training_recordings)
+    from terrainest.filters.consistency import expected_calibration_error
+    from terrainest.physics.sensors import inject_faults
+    from terrainest.physics.terrain import TERRAINS
+
+    if known is None:
+        known = tuple(t for t in TERRAINS if t != novel)
+    known = tuple(known)
+    if novel in known:
+        raise ValueError(f"the never-seen terrain {novel!r} must not be among the known terrains")
+    train_seconds = train_seconds or (120.0 if quick else 300.0)
+    n_courses = n_courses or (2 if quick else 6)
+    course_seconds = course_seconds or (90.0 if quick else 180.0)
+    rng = as_generator(seed)
+    train = training_recordings(known, seconds=train_seconds, seeds=(1000 + seed,), progress=progress)
+    est = TerrainEstimator(auto_label=False, random_state=int(rng.integers(2**31)))
+    est.fit(train)
+    conditions = {"clean": (0.0, 0.0, False), "dropout": (dropout, 0.0, False),
+                  "bumps": (0.0, bumps, False), "both": (dropout, bumps, False),
+                  "novel": (0.0, 0.0, True), "novel_faults": (dropout, bumps, True)}
+    courses = {False: [], True: []}
+    for is_novel in (False, True):
+        for k in range(n_courses):
+            c = random_course(known, course_seconds, novel=novel if is_novel else None,
+                              random_state=int(rng.integers(2**31)))
+            courses[is_novel].append(simulate_course(c, random_state=int(rng.integers(2**31))))
+    results: dict[str, Any] = {}
+    for name, (drop, bump, is_novel) in conditions.items():
+        acc: dict[str, list] = {"fused": [], "leg": [], "whisker": [], "leg_window": [], "whisker_window": []}
+        lat, probs, targets, new_rec, new_fa = [], [], [], [], []
+        for j, recs in enumerate(courses[is_novel]):
+            faulty = {}
+            for s, rec in recs.items():
+                if drop or bump:
+                    rec = inject_faults(rec, dropout=drop, bumps=bump, random_state=int(rng.integers(2**31)))
+                faulty[s] = rec
+            for setup in ("fused", "leg", "whisker"):
+                sensors = faulty if setup == "fused" else {setup: faulty[setup]}
+                trace = est.run(sensors)
+                sc = score_trace(trace, known, settle=settle)
+                acc[setup].append(sc["correct"][sc["steady"] & ~sc["novel"]])
+                if setup == "fused":
+                    lat += switch_latencies(trace.t, trace.truth, trace.map, known)
+                    probs.append(trace.probs[sc["steady"]])
+                    targets.append(sc["target"][sc["steady"]])
+                    new_rec.append(sc["called_new"][sc["steady"] & sc["novel"]])
+                    new_fa.append(sc["called_new"][sc["steady"] & ~sc["novel"]])
+                    for s in ("leg", "whisker"):
+                        sp = trace.sensor_probs[s][:, : len(known)]
+                        ok = ~np.isnan(sp).all(axis=1) & sc["steady"] & ~sc["novel"]
+                        pred = np.array(known)[np.argmax(np.nan_to_num(sp[ok], nan=-1), axis=1)]
+                        acc[f"{s}_window"].append(pred == trace.truth[ok])
+        cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in acc.items()}
+        lat_arr = np.array(lat, dtype=float)
+        res = {
+            "fused_filtered_accuracy": float(cat["fused"].mean()),
+            "leg_filtered_accuracy": float(cat["leg"].mean()),
+            "whisker_filtered_accuracy": float(cat["whisker"].mean()),
+            "leg_window_accuracy": float(cat["leg_window"].mean()),
+            "whisker_window_accuracy": float(cat["whisker_window"].mean()),
+            "median_switch_latency_s": float(np.nanmedian(lat_arr)) if np.isfinite(lat_arr).any() else None,
+            "switches_missed": int(np.isnan(lat_arr).sum()),
+            "switches": int(lat_arr.size),
+            "ece": float(expected_calibration_error(np.concatenate(probs), np.concatenate(targets))),
+            "false_alarm_rate": float(np.concatenate(new_fa).mean()),
+        }
+        res["best_single_window_accuracy"] = max(res["leg_window_accuracy"], res["whisker_window_accuracy"])
+        res["gain_over_best_single_window"] = res["fused_filtered_accuracy"] - res["best_single_window_accuracy"]
+        if is_novel:
+            res["new_terrain_recall"] = float(np.concatenate(new_rec).mean())
+        results[name] = res
+    results["setup"] = {"known": list(known), "novel": novel, "train_seconds": train_seconds,
+                        "courses_per_condition": n_courses, "course_seconds": course_seconds,
+                        "dropout": dropout, "bumps_per_s": bumps, "settle_s": settle, "seed": seed,
+                        "window_s": est.window, "fusion_weights": est.fusion_weights_}
+    return results

@@ -1,0 +1,111 @@
+"""Protocol ``seed-a``: seed A's study on simulated AMOS II leg data.
+
+Six terrains (floor, sand, foams A-D), tetrapod gait. Training and test recordings come from
+different simulation seeds. Three techniques classify windows of the foot contact force
+(`foot_force`, the haptic feedback of seed A): the reservoir network (`EchoStateClassifier`,
+seed A's Table 1 defaults, online RLS), the standard-deviation technique (`StdDevClassifier`)
+and the metrology technique (`MetrologyClassifier`). Reported: the confusion matrices in the
+layout of seed A Table 2 (rows: actual, columns: Floor, Foam C, Sand, Foam B, Foam A, Foam D,
+unknown; percent), per-terrain accuracy (seed A Fig. 7), and two missing-feedback experiments:
+``inject_faults(dropout=0.1)`` on the test data (the issue's criterion: at most 10 points
+lost), and seed A Fig. 4 (the feedback removed for a stretch in the middle of a floor
+recording; the network keeps classifying).
+
+Rerun: ``terrainest evaluate --protocol seed-a --seed 0 --json``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from terrainest._rng import as_generator
+
+__all__ = ["run", "TABLE2_ORDER", "confusion_percent"]
+
+#: Row and column order of seed A Table 2.
+TABLE2_ORDER = ("floor", "foam_c", "sand", "foam_b", "foam_a", "foam_d")
+
+
+def confusion_percent(y_true: np.ndarray, y_pred: np.ndarray, rows: tuple[str, ...],
+                      cols: tuple[str, ...]) -> list[list[float]]:
+    """Row-normalised confusion matrix in percent (rows: actual, columns: predicted)."""
+    out = []
+    for r in rows:
+        sel = y_true == r
+        n = max(int(sel.sum()), 1)
+        out.append([round(100.0 * float(np.sum(y_pred[sel] == c)) / n, 1) for c in cols])
+    return out
+
+
+def _panel(recs: list, window: int) -> tuple[np.ndarray, np.ndarray]:
+    Xs, ys = [], []
+    for rec in recs:
+        X, y = rec.select(["foot_force"]).windows(window)
+        Xs.append(X)
+        ys.append(y)
+    return np.concatenate(Xs), np.concatenate(ys)
+
+
+def run(*, seed: int = 0, quick: bool = False, train_seconds: float | None = None,
+        test_seconds: float | None = None, window_s: float = 2.0, dropout: float = 0.1,
+        progress: bool = False) -> dict[str, Any]:
+    """Seed A's comparison on simulated data; plain JSON-ready results."""
+    from terrainest.evaluation.common import training_recordings
+    from terrainest.models.baselines import MetrologyClassifier, StdDevClassifier
+    from terrainest.models.esn import EchoStateClassifier
+    from terrainest.physics.sensors import inject_faults
+
+    rng = as_generator(seed)
+    train_seconds = train_seconds or (60.0 if quick else 240.0)
+    test_seconds = test_seconds or (30.0 if quick else 100.0)
+    terrains = TABLE2_ORDER
+    train = training_recordings(terrains, seconds=train_seconds, seeds=(2000 + seed,),
+                                sensors=("leg",), progress=progress)["leg"]
+    test = training_recordings(terrains, seconds=test_seconds, seeds=(3000 + seed,),
+                               sensors=("leg",), progress=progress)["leg"]
+    fs = train[0].sample_rate
+    window = int(round(window_s * fs))
+    Xtr, ytr = _panel(train, window)
+    Xte, yte = _panel(test, window)
+    models = {
+        "reservoir": EchoStateClassifier(random_state=int(rng.integers(2**31))),
+        "sd": StdDevClassifier(),
+        "metrology": MetrologyClassifier(),
+    }
+    cols = terrains + ("unknown",)
+    out: dict[str, Any] = {"terrains": list(terrains), "columns": list(cols)}
+    faulty = [inject_faults(r, dropout=dropout, random_state=int(rng.integers(2**31))) for r in test]
+    Xf, yf = _panel(faulty, window)
+    for name, model in models.items():
+        model.fit(Xtr, ytr)
+        pred = np.asarray(model.predict(Xte)).astype(str)
+        per = {t: float(np.mean(pred[yte == t] == t)) for t in terrains}
+        res = {"confusion_percent": confusion_percent(yte, pred, terrains, cols),
+               "per_terrain_accuracy": per, "mean_accuracy": float(np.mean(list(per.values()))),
+               "unknown_rate": float(np.mean(pred == "unknown"))}
+        pf = np.asarray(model.predict(Xf)).astype(str)
+        res["dropout_mean_accuracy"] = float(np.mean([np.mean(pf[yf == t] == t) for t in terrains]))
+        res["dropout_cost_points"] = 100.0 * (res["mean_accuracy"] - res["dropout_mean_accuracy"])
+        out[name] = res
+    # Seed A Fig. 4: feedback removed for a stretch of a floor recording.
+    floor = next(r for r in test if r.labels[0] == "floor")
+    sig = floor.signals.copy()
+    k = floor.channels.index("foot_force")
+    a, b = int(0.4 * floor.n_samples), int(0.4 * floor.n_samples + 3 * window)
+    sig[a:b, k] = np.nan
+    gap = floor.replace(signals=sig)
+    Xg, yg = gap.select(["foot_force"]).windows(window)
+    in_gap = np.isnan(Xg).any(axis=(1, 2))
+    esn = models["reservoir"]
+    pred_gap = np.asarray(esn.predict(Xg)).astype(str)
+    out["missing_feedback"] = {
+        "gap_s": (b - a) / fs, "windows_in_gap": int(in_gap.sum()),
+        "accuracy_in_gap": float(np.mean(pred_gap[in_gap] == "floor")),
+        "accuracy_outside_gap": float(np.mean(pred_gap[~in_gap] == "floor")),
+    }
+    out["setup"] = {"train_seconds": train_seconds, "test_seconds": test_seconds,
+                    "window_s": window_s, "dropout": dropout, "seed": seed,
+                    "train_windows": int(len(ytr)), "test_windows": int(len(yte))}
+    return out
