@@ -149,7 +149,8 @@ class DatasetConfig:
 
     def digest(self) -> str:
         """Hash of everything that determines the files: this configuration, the full physical
-        parameters of its terrains, and the terrainest version."""
+        parameters of its terrains, the terrainest version and the source of the physics
+        package (a changed simulator never reuses stale files)."""
         from terrainest import __version__
         from terrainest.physics.terrain import get_terrain
 
@@ -157,6 +158,7 @@ class DatasetConfig:
             "config": self.to_dict(),
             "terrain_params": {n: get_terrain(n).to_dict() for n in self.terrains},
             "terrainest": __version__,
+            "physics_source": physics_source_digest(),
         }
         return hashlib.sha256(json.dumps(blob, sort_keys=True).encode()).hexdigest()
 
@@ -180,6 +182,17 @@ class DatasetConfig:
                                 "seed": seed, "job_seed": job_seed, "rig": self.rig,
                                 "params": params, "seconds": float(self.seconds)})
         return out
+
+
+def physics_source_digest() -> str:
+    """SHA-256 over the source files of `terrainest.physics` (the simulators)."""
+    import terrainest.physics as physics
+
+    h = hashlib.sha256()
+    for path in sorted(Path(physics.__file__).parent.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
 
 
 def _file_sha256(path: Path) -> str:
