@@ -320,6 +320,34 @@ def _format_result(result: Any, indent: int = 0) -> str:
     return "\n".join(lines)
 
 
+# -- demo -------------------------------------------------------------------------------------
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from terrainest.demo import run_demo
+
+    say = (lambda m: print(m, file=sys.stderr)) if args.json else print
+    summary = run_demo(args.out, quick=args.quick, seed=args.seed, novel=args.novel,
+                       workers=args.workers, say=say, progress=not args.json)
+    if args.json:
+        print(json.dumps(summary, indent=2, default=float))
+        return 0
+    rows = [[r["condition"], r["sensors"], _pct(r["accuracy"]), _pct(r.get("window_accuracy")),
+             _pct(r["new_terrain_recall"]), _pct(r["false_alarm_rate"]),
+             "-" if r["median_switch_latency_s"] is None else f"{r['median_switch_latency_s']:.1f}"]
+            for r in summary["conditions"]]
+    print()
+    print(_table(rows, ["condition", "sensors", "filtered acc", "window acc",
+                        f"{summary['never_seen']} -> new", "false new", "latency [s]"]))
+    sa = summary["seed_a"]
+    print(f"\nseed A (leg): reservoir {_pct(sa['reservoir']['mean_accuracy'])}, "
+          f"SD {_pct(sa['sd']['mean_accuracy'])}, metrology {_pct(sa['metrology']['mean_accuracy'])}")
+    print(f"report: {Path(args.out) / 'report.md'}  ({summary['seconds']:.0f} s)")
+    return 0
+
+
+def _pct(v: Any) -> str:
+    return "-" if v is None else f"{100 * v:.1f}%"
+
+
 # -- parser -----------------------------------------------------------------------------------
 Command = Callable[[argparse.Namespace], int]
 
@@ -390,6 +418,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="also write the JSON result to this file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser("demo", help="the whole system on built-in defaults, with a report",
+                       description="Simulate (or reuse cached) datasets of both rigs, train the "
+                                   "estimator, drive a course with switches, sensor loss, bumps and "
+                                   "a never-seen terrain, and write a report with figures.")
+    p.add_argument("--out", default="terrainest-demo", help="report folder (default ./terrainest-demo)")
+    p.add_argument("--quick", action="store_true", help="smaller datasets and course")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--novel", default="carpet", help="the terrain never seen in training")
+    p.add_argument("--workers", type=int, default=None, help="simulation processes (default 2)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("bench", help="measure the speed benchmarks",
                        description="Measure every speed claim: medians over repeats, the machine "

@@ -146,3 +146,51 @@ def plot_belief(t: Any, probs: Any, hypotheses: Sequence[str], path: "str | os.P
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_detection_rates(table: dict, path: "str | os.PathLike", *, title: str = "") -> Path:
+    """Seed B Table I / Fig. 4: new-terrain detection rate against M_disc per held-out terrain.
+
+    `table` is the output of `terrainest.evaluation.seed_b.detection_rates`.
+    """
+    plt = _pyplot()
+    grid = table["m_disc"]
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for name, res in table["held_out"].items():
+        ax.plot(grid, 100 * np.asarray(res["new_detected"]), marker="o", label=f"{name} (new)")
+        ax.plot(grid, 100 * np.asarray(res["known_accepted"]), ls="--", color=ax.lines[-1].get_color(),
+                alpha=0.6)
+    ax.set_xlabel("M_disc")
+    ax.set_ylabel("rate [%]")
+    ax.set_ylim(0, 105)
+    ax.set_title(title or "new terrain detected (solid) / known accepted (dashed)", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_property_weights(estimates: dict, path: "str | os.PathLike", *, title: str = "") -> Path:
+    """Seed B Fig. 10: each held-out terrain as weights of its two nearest known terrains.
+
+    `estimates` is the output of `terrainest.evaluation.seed_b.property_estimates`.
+    """
+    plt = _pyplot()
+    names = list(estimates)
+    fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.2), squeeze=False)
+    for ax, name in zip(axes[0], names):
+        w = estimates[name]["weights"]
+        keys = [k for k in w if isinstance(w[k], (int, float))]
+        ax.bar(keys, [w[k] for k in keys], color="tab:blue")
+        ax.set_ylim(0, 1)
+        ax.set_title(f"{name} =", fontsize=9)
+        ax.tick_params(axis="x", labelsize=8, rotation=30)
+    axes[0, 0].set_ylabel("weight x_nearest")
+    fig.suptitle(title or "property estimate of an unknown terrain (two nearest known terrains)", fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -96,8 +96,9 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
                     targets.append(sc["target"][sc["steady"]])
                     new_rec.append(sc["called_new"][sc["steady"] & sc["novel"]])
                     new_fa.append(sc["called_new"][sc["steady"] & ~sc["novel"]])
+                    cols = [list(trace.hypotheses).index(k) for k in known]
                     for s in ("leg", "whisker"):
-                        sp = trace.sensor_probs[s][:, : len(known)]
+                        sp = trace.sensor_probs[s][:, cols]
                         ok = ~np.isnan(sp).all(axis=1) & sc["steady"] & ~sc["novel"]
                         pred = np.array(known)[np.argmax(np.nan_to_num(sp[ok], nan=-1), axis=1)]
                         acc[f"{s}_window"].append(pred == trace.truth[ok])

@@ -22,7 +22,7 @@ import numpy as np
 
 from terrainest._rng import as_generator
 
-__all__ = ["run", "TABLE2_ORDER", "confusion_percent"]
+__all__ = ["run", "compare", "TABLE2_ORDER", "confusion_percent"]
 
 #: Row and column order of seed A Table 2.
 TABLE2_ORDER = ("floor", "foam_c", "sand", "foam_b", "foam_a", "foam_d")
@@ -48,23 +48,20 @@ def _panel(recs: list, window: int) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(Xs), np.concatenate(ys)
 
 
-def run(*, seed: int = 0, quick: bool = False, train_seconds: float | None = None,
-        test_seconds: float | None = None, window_s: float = 2.0, dropout: float = 0.1,
-        progress: bool = False) -> dict[str, Any]:
-    """Seed A's comparison on simulated data; plain JSON-ready results."""
-    from terrainest.evaluation.common import training_recordings
+def compare(train: list, test: list, *, window_s: float = 2.0, dropout: float = 0.1,
+            random_state: Any = 0) -> dict[str, Any]:
+    """Seed A's three techniques on given leg recordings (one terrain per recording).
+
+    Returns the confusion matrices (Table 2 layout), per-terrain accuracies (Fig. 7), the cost
+    of ``inject_faults(dropout=dropout)`` and the missing-feedback stretch (Fig. 4).
+    """
     from terrainest.models.baselines import MetrologyClassifier, StdDevClassifier
     from terrainest.models.esn import EchoStateClassifier
     from terrainest.physics.sensors import inject_faults
 
-    rng = as_generator(seed)
-    train_seconds = train_seconds or (60.0 if quick else 240.0)
-    test_seconds = test_seconds or (30.0 if quick else 100.0)
-    terrains = TABLE2_ORDER
-    train = training_recordings(terrains, seconds=train_seconds, seeds=(2000 + seed,),
-                                sensors=("leg",), progress=progress)["leg"]
-    test = training_recordings(terrains, seconds=test_seconds, seeds=(3000 + seed,),
-                               sensors=("leg",), progress=progress)["leg"]
+    rng = as_generator(random_state)
+    present = {str(r.labels[0]) for r in train}
+    terrains = tuple(t for t in TABLE2_ORDER if t in present)
     fs = train[0].sample_rate
     window = int(round(window_s * fs))
     Xtr, ytr = _panel(train, window)
@@ -90,22 +87,37 @@ def run(*, seed: int = 0, quick: bool = False, train_seconds: float | None = Non
         res["dropout_cost_points"] = 100.0 * (res["mean_accuracy"] - res["dropout_mean_accuracy"])
         out[name] = res
     # Seed A Fig. 4: feedback removed for a stretch of a floor recording.
-    floor = next(r for r in test if r.labels[0] == "floor")
+    floor = next((r for r in test if r.labels[0] == "floor"), test[0])
     sig = floor.signals.copy()
     k = floor.channels.index("foot_force")
-    a, b = int(0.4 * floor.n_samples), int(0.4 * floor.n_samples + 3 * window)
+    a, b = int(0.4 * floor.n_samples), min(floor.n_samples, int(0.4 * floor.n_samples + 3 * window))
     sig[a:b, k] = np.nan
-    gap = floor.replace(signals=sig)
-    Xg, yg = gap.select(["foot_force"]).windows(window)
+    Xg, yg = floor.replace(signals=sig).select(["foot_force"]).windows(window)
     in_gap = np.isnan(Xg).any(axis=(1, 2))
-    esn = models["reservoir"]
-    pred_gap = np.asarray(esn.predict(Xg)).astype(str)
+    pred_gap = np.asarray(models["reservoir"].predict(Xg)).astype(str)
+    truth = str(floor.labels[0])
     out["missing_feedback"] = {
-        "gap_s": (b - a) / fs, "windows_in_gap": int(in_gap.sum()),
-        "accuracy_in_gap": float(np.mean(pred_gap[in_gap] == "floor")),
-        "accuracy_outside_gap": float(np.mean(pred_gap[~in_gap] == "floor")),
+        "terrain": truth, "gap_s": (b - a) / fs, "windows_in_gap": int(in_gap.sum()),
+        "accuracy_in_gap": float(np.mean(pred_gap[in_gap] == truth)) if in_gap.any() else None,
+        "accuracy_outside_gap": float(np.mean(pred_gap[~in_gap] == truth)),
     }
+    out["windows"] = {"train": int(len(ytr)), "test": int(len(yte)), "window_s": window_s}
+    return out
+
+
+def run(*, seed: int = 0, quick: bool = False, train_seconds: float | None = None,
+        test_seconds: float | None = None, window_s: float = 2.0, dropout: float = 0.1,
+        progress: bool = False) -> dict[str, Any]:
+    """Seed A's comparison on simulated data (training and test seeds differ)."""
+    from terrainest.evaluation.common import training_recordings
+
+    train_seconds = train_seconds or (60.0 if quick else 240.0)
+    test_seconds = test_seconds or (30.0 if quick else 100.0)
+    train = training_recordings(TABLE2_ORDER, seconds=train_seconds, seeds=(2000 + seed,),
+                                sensors=("leg",), progress=progress)["leg"]
+    test = training_recordings(TABLE2_ORDER, seconds=test_seconds, seeds=(3000 + seed,),
+                               sensors=("leg",), progress=progress)["leg"]
+    out = compare(train, test, window_s=window_s, dropout=dropout, random_state=seed)
     out["setup"] = {"train_seconds": train_seconds, "test_seconds": test_seconds,
-                    "window_s": window_s, "dropout": dropout, "seed": seed,
-                    "train_windows": int(len(ytr)), "test_windows": int(len(yte))}
+                    "window_s": window_s, "dropout": dropout, "seed": seed}
     return out
