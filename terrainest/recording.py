@@ -387,15 +387,29 @@ def _digest(*arrays: np.ndarray) -> str:
     return h.hexdigest()
 
 
+def _write_npz(fh: Any, arrays: Mapping[str, np.ndarray]) -> None:
+    """An ``.npz`` archive (readable by `numpy.load`) whose bytes depend only on the arrays:
+    entries in the given order with a fixed time stamp, so equal data give equal files."""
+    with zipfile.ZipFile(fh, mode="w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
+        for name, value in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.external_attr = 0o644 << 16
+            with zf.open(info, mode="w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
+
+
 def atomic_savez(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> None:
-    """Write `arrays` to the ``.npz`` file `path` through a temporary file and a rename."""
+    """Write `arrays` to the ``.npz`` file `path` through a temporary file and a rename.
+
+    The archive's bytes depend only on the arrays (fixed time stamps), so identical data give
+    byte-identical files."""
     path = Path(path)
     if not path.parent.exists():
         raise ValueError(f"cannot write {path}: folder {path.parent} does not exist")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
+            _write_npz(fh, arrays)
         os.replace(tmp, path)
     except BaseException:
         try:

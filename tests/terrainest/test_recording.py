@@ -189,3 +189,13 @@ def test_file_holds_no_pickled_objects(tmp_path):
     with np.load(path, allow_pickle=False) as z:  # would raise if an object array were stored
         for k in z.files:
             assert z[k].dtype != object
+
+
+def test_equal_recordings_give_byte_identical_files(tmp_path):
+    import time
+
+    rec = make(labels=["a"] * 10, meta={"seed": 1})
+    a = rec.save(tmp_path / "a.npz").read_bytes()
+    time.sleep(1.1)  # zip time stamps have a 2 s resolution; ours are fixed
+    b = rec.save(tmp_path / "b.npz").read_bytes()
+    assert a == b
