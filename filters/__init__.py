@@ -1,6 +1,56 @@
 """terrainest.filters: pure Bayesian inference over arrays (numpy, scipy, filterpy).
 
-Imports no physics and no classifier.
+Imports no physics and no classifier. Discrete terrain filtering (`hmm_filter`,
+`TerrainFilter`), the conversion of model outputs into robust log-likelihoods, a disturbance
+observer, a Kalman filter over continuous terrain properties, and consistency checks that users
+can call from their own pytest suites.
 """
 
-__all__: list[str] = []
+from terrainest.filters.consistency import (
+    ConsistencyResult,
+    assert_distribution,
+    assert_nees_consistent,
+    assert_nis_consistent,
+    brier_score,
+    check_nees,
+    check_nis,
+    chi2_band,
+    expected_calibration_error,
+    log_loss,
+    nees,
+    nis,
+)
+from terrainest.filters.disturbance import DisturbanceFlags, DisturbanceObserver
+from terrainest.filters.hmm import (
+    HMMPosterior,
+    HMMSmoothed,
+    check_transition_matrix,
+    fixed_lag_smoother,
+    hmm_filter,
+    hmm_smoother,
+    p_stay,
+    sticky_transition_matrix,
+)
+from terrainest.filters.likelihood import (
+    combine_new_hypothesis,
+    floor_loglik,
+    measurement_loglik,
+    novelty_loglik_ratio,
+    posterior_to_loglik,
+    temper,
+)
+from terrainest.filters.properties import PropertyFilter, gaussian_mixture_moments
+from terrainest.filters.terrain_filter import NEW, TerrainFilter, filter_update_benchmark
+
+__all__ = [
+    "HMMPosterior", "HMMSmoothed", "hmm_filter", "hmm_smoother", "fixed_lag_smoother", "p_stay",
+    "sticky_transition_matrix", "check_transition_matrix",
+    "TerrainFilter", "NEW", "filter_update_benchmark",
+    "posterior_to_loglik", "novelty_loglik_ratio", "combine_new_hypothesis", "floor_loglik",
+    "temper", "measurement_loglik",
+    "DisturbanceObserver", "DisturbanceFlags",
+    "PropertyFilter", "gaussian_mixture_moments",
+    "nees", "nis", "chi2_band", "ConsistencyResult", "check_nees", "check_nis",
+    "assert_nees_consistent", "assert_nis_consistent", "expected_calibration_error", "brier_score",
+    "log_loss", "assert_distribution",
+]
