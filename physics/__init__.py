@@ -14,6 +14,8 @@ from terrainest.physics.terrain import (
     gibson_ashby_foam,
 )
 from terrainest.physics.sensors import HallSensor, fault_mask, inject_faults, quantise
+from terrainest.physics.profiles import GroundProfile, ground_profile, path_profile
+from terrainest.physics.whisker import WhiskerRig, whisker_eigenfrequencies, whisker_real_time_factor
 
 __all__ = [
     "Terrain",
@@ -27,4 +29,10 @@ __all__ = [
     "quantise",
     "inject_faults",
     "fault_mask",
+    "GroundProfile",
+    "ground_profile",
+    "path_profile",
+    "WhiskerRig",
+    "whisker_eigenfrequencies",
+    "whisker_real_time_factor",
 ]

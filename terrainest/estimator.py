@@ -31,7 +31,8 @@ import numpy as np
 
 from terrainest._rng import as_generator
 from terrainest.alignment import window_grid, windows_at
-from terrainest.filters.likelihood import floor_loglik, temper
+from terrainest.filters.disturbance import DisturbanceObserver
+from terrainest.filters.likelihood import floor_loglik
 from terrainest.filters.properties import PropertyFilter
 from terrainest.filters.terrain_filter import TerrainFilter
 from terrainest.measurement import SensorModel
@@ -40,6 +41,7 @@ from terrainest.recording import Recording
 __all__ = ["TerrainEstimator", "BeliefTrace", "PROPERTY_NAMES", "catalogue_properties"]
 
 NEW = "new"
+LEAD_IN = 1.0  # s of signal before a window that the disturbance observer sees first
 PROPERTY_NAMES = ("log10_stiffness", "damping", "roughness_rms")
 _PROPERTY_FLOOR_STD = np.array([0.1, 0.05, 0.0002])
 
@@ -156,7 +158,12 @@ class TerrainEstimator:
     max_per_class : int
         Training windows kept per class (a seeded subsample; seed B balances at N = 200).
     n_folds : int
-        Folds (over recordings) for learning the fusion weights.
+        Folds (contiguous time blocks of every recording) for learning the fusion weights.
+    disturbance : bool
+        Fit a `terrainest.filters.DisturbanceObserver` per sensor on the training signals; a
+        window's reliability is then the smaller of its valid fraction and the observer's
+        reliability (bumps, stuck or flat-lined samples), computed on the window and the
+        ``lead_in`` seconds before it.
     random_state : int, Generator or None
 
     Attributes
@@ -165,6 +172,7 @@ class TerrainEstimator:
         Known classes, including created ones.
     models_ : dict of str -> SensorModel
     fusion_weights_ : dict of str -> float
+    observers_ : dict of str -> DisturbanceObserver (when `disturbance`)
     class_properties_ : dict of str -> ndarray (3,)
         Physical properties of every class with known ones (catalogue or estimated).
     """
@@ -174,7 +182,7 @@ class TerrainEstimator:
                  expected_duration: float = 15.0, floor: float = 0.05,
                  fusion_weights: "str | Mapping[str, float]" = "auto", auto_label: bool = True,
                  min_new_windows: int = 30, retrain_every: int = 20, max_per_class: int = 500,
-                 n_folds: int = 3, random_state: Any = None) -> None:
+                 n_folds: int = 3, disturbance: bool = True, random_state: Any = None) -> None:
         self.sensors = sensors
         self.window = window
         self.hop = hop
@@ -187,6 +195,7 @@ class TerrainEstimator:
         self.retrain_every = retrain_every
         self.max_per_class = max_per_class
         self.n_folds = n_folds
+        self.disturbance = disturbance
         self.random_state = random_state
 
     # -- validation -------------------------------------------------------------------------------
@@ -265,6 +274,11 @@ class TerrainEstimator:
         self.classes_ = classes
         self._train = {s: (X, y) for s, (X, y, _) in panels.items()}
         self.models_ = {s: self._fit_model(s, *self._balanced(s)) for s in self.sensor_names_}
+        self.observers_ = {}
+        if self.disturbance:
+            for s in self.sensor_names_:
+                self.observers_[s] = DisturbanceObserver(engine="numpy", max_fit_samples=3000).fit(
+                    [r.signals for r in recordings[s]])
         self.fusion_weights_ = self._learn_fusion(panels)
         self.class_properties_ = {}
         for k in self.classes_:
@@ -387,6 +401,7 @@ class TerrainEstimator:
         self._new_streak = 0
         self._last_map: str | None = None
         self._stream: dict[str, np.ndarray] = {}
+        self._history: dict[str, np.ndarray] = {}
         return self
 
     @property
@@ -394,9 +409,34 @@ class TerrainEstimator:
         return tuple(self.filter_.hypotheses)
 
     # -- one window ---------------------------------------------------------------------------------
-    def _measure(self, panels: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    def _observed_reliability(self, sensor: str, extended: np.ndarray, length: int) -> np.ndarray:
+        """Observer reliability of windows given with their lead-in, shape (n,).
+
+        `extended` has shape (n, n_channels, lead + length); only the last `length` samples
+        count, the lead-in lets the observer's filter settle.
+        """
+        obs = self.observers_.get(sensor)
+        n = extended.shape[0]
+        if obs is None:
+            return np.ones(n)
+        out = np.empty(n)
+        for i in range(n):
+            sig = extended[i].T
+            start = 0
+            while start < sig.shape[0] - length and np.isnan(sig[start]).all():
+                start += 1  # lead-in before the recording began
+            fl = obs.flags(sig[start:])
+            bad = (fl.lost | fl.stuck)[-length:].sum(axis=0)
+            bump = (fl.bump & ~(fl.lost | fl.stuck))[-length:].sum(axis=0)
+            r = np.clip(1.0 - (bad + obs.bump_weight * bump) / float(length), 0.0, 1.0)
+            out[i] = r.min() if obs.channel_reduce == "min" else r.mean()
+        return out
+
+    def _measure(self, panels: Mapping[str, np.ndarray],
+                 extended: Mapping[str, np.ndarray] | None = None) -> dict[str, Any]:
         """Every sensor's robust log-likelihoods for a batch of windows, and their fused sum.
 
+        `extended` holds the same windows with their lead-in (for the disturbance observer).
         Returns a dict with ``loglik`` (sensor -> (n, H) floored rows, NaN where missing),
         ``weight`` (sensor -> (n,) tempering weight) and ``total`` ((n, H), NaN rows where no
         sensor had a measurement).
@@ -416,6 +456,8 @@ class TerrainEstimator:
             missing = np.isnan(ll).all(axis=1)
             ll = floor_loglik(np.where(np.isnan(ll), 0.0, ll), self.floor)
             ll[missing] = np.nan
+            if extended is not None and s in self.observers_:
+                rel = np.minimum(rel, self._observed_reliability(s, extended[s], X.shape[2]))
             w = np.clip(self.fusion_weights_.get(s, 1.0) * rel, 0.0, 1.0)
             w[missing] = 0.0
             total += np.where(missing[:, None], 0.0, ll * w[:, None])
@@ -558,13 +600,15 @@ class TerrainEstimator:
         if reset:
             self.reset()
         starts = window_grid(recordings, self.window, self._step)
-        panels, truth = {}, None
+        panels, extended, truth = {}, {}, None
         for s, rec in recordings.items():
             X, y = windows_at(rec, starts, self.window)
             panels[s] = X
+            if s in self.observers_:
+                extended[s] = self._with_lead_in(rec, starts)
             truth = y if truth is None else np.where(truth == "", y, truth)
         rows = []
-        offset, meas = 0, self._measure(panels)
+        offset, meas = 0, self._measure(panels, extended)
         for k in range(starts.size):
             j = k - offset
             out = self._advance(meas["total"][j], {s: panels[s][k] for s in panels})
@@ -573,9 +617,22 @@ class TerrainEstimator:
             if out["event"] is not None:
                 out["event"].update({"window": k, "t": float(starts[k] + self.window)})
                 if k + 1 < starts.size:  # the models changed: measure the rest anew
-                    offset, meas = k + 1, self._measure({s: panels[s][k + 1:] for s in panels})
+                    offset, meas = k + 1, self._measure({s: panels[s][k + 1:] for s in panels},
+                                                        {s: extended[s][k + 1:] for s in extended})
             rows.append(out)
         return self._trace(starts + self.window, truth, rows, list(panels))
+
+    def _with_lead_in(self, rec: Recording, starts: np.ndarray) -> np.ndarray:
+        """Windows with `LEAD_IN` seconds before them (NaN before the recording's start)."""
+        fs = rec.sample_rate
+        lead = int(round(LEAD_IN * fs))
+        length = max(1, int(round(self.window * fs)))
+        first = np.searchsorted(rec.t, starts - 1e-9 / fs, side="left") - lead
+        idx = first[:, None] + np.arange(lead + length)[None, :]
+        valid = (idx >= 0) & (idx < rec.n_samples)
+        X = rec.signals[np.clip(idx, 0, rec.n_samples - 1)].transpose(0, 2, 1).copy()
+        X[np.broadcast_to(~valid[:, None, :], X.shape)] = np.nan
+        return X
 
     def _trace(self, t: np.ndarray, truth: np.ndarray, rows: list[dict], sensors: list[str]) -> BeliefTrace:
         hyps = self.hypotheses
@@ -651,10 +708,18 @@ class TerrainEstimator:
         results = []
         lengths = {s: max(1, int(round(self.window * fs))) for s, fs in self.sample_rates_.items()}
         hops = {s: max(1, int(round(self._step * fs))) for s, fs in self.sample_rates_.items()}
+        leads = {s: int(round(LEAD_IN * fs)) for s, fs in self.sample_rates_.items()}
+        for s in self.sensor_names_:
+            if s not in self._history:
+                self._history[s] = np.full((leads[s], len(self.channels_[s])), np.nan)
         while all(self._stream[s].shape[0] >= lengths[s] for s in self.sensor_names_):
             panel = {s: self._stream[s][: lengths[s]].T[None] for s in self.sensor_names_}
-            meas = self._measure(panel)
+            ext = {s: np.concatenate([self._history[s], self._stream[s][: lengths[s]]]).T[None]
+                   for s in self.sensor_names_ if s in self.observers_}
+            meas = self._measure(panel, ext)
             results.append(self._advance(meas["total"][0], {s: panel[s][0] for s in panel}))
-            for s in self.sensor_names_:  # drop the samples no later window needs
+            for s in self.sensor_names_:  # keep the lead-in, drop what no later window needs
+                joined = np.concatenate([self._history[s], self._stream[s][: hops[s]]])
+                self._history[s] = joined[joined.shape[0] - leads[s]:]
                 self._stream[s] = self._stream[s][hops[s]:]
         return results
