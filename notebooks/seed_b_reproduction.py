@@ -94,8 +94,8 @@ plt.show()
 # ## Fig. 9: accuracy against segment length; Fig. 11: wood strips on the floor
 
 # %%
-print(seed_b.accuracy_vs_length(train, test, random_state=SEED))
+print(seed_b.accuracy_vs_length(train, test))
 strips = dataclasses.replace(TERRAINS["floor"], name="floor_strips", obstacle_spacing=0.5,
                              obstacle_height=0.005, obstacle_width=0.02)
 disturbed = [WhiskerRig().simulate(strips, duration=SIZES[1], random_state=SEED + 5)]
-print(seed_b.disturbance_comparison(train, test["floor"], disturbed, random_state=SEED))
+print(seed_b.disturbance_comparison(train, test["floor"], disturbed))

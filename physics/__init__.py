@@ -16,6 +16,7 @@ from terrainest.physics.terrain import (
 from terrainest.physics.sensors import HallSensor, fault_mask, inject_faults, quantise
 from terrainest.physics.profiles import GroundProfile, ground_profile, path_profile
 from terrainest.physics.whisker import WhiskerRig, whisker_eigenfrequencies, whisker_real_time_factor
+from terrainest.physics.leg import HexapodLeg, leg_real_time_factor
 
 __all__ = [
     "Terrain",
@@ -35,4 +36,6 @@ __all__ = [
     "WhiskerRig",
     "whisker_eigenfrequencies",
     "whisker_real_time_factor",
+    "HexapodLeg",
+    "leg_real_time_factor",
 ]
