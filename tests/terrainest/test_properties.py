@@ -1,0 +1,125 @@
+"""Property estimation of a new terrain (seed B eqs. 8-9)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from terrainest.evaluation.seed_b import panel, synthetic_whisker_recordings
+from terrainest.models.novelty import NoveltyDetector
+from terrainest.models.properties import (
+    estimate_physical_properties,
+    estimate_properties,
+    nearest_two,
+    property_weights,
+)
+from terrainest.physics.terrain import TERRAINS
+
+
+class FixedDistances:
+    """A stand-in detector whose distances are given (a constructed example)."""
+
+    def __init__(self, classes, D):
+        self.classes_ = np.array(classes)
+        self._D = np.asarray(D, dtype=float)
+
+    def distances(self, X):
+        return self._D
+
+
+def test_picks_the_two_nearest_and_weights_sum_to_one():
+    D = [[4.0, 1.0, 9.0, 3.0], [6.0, 1.5, 8.0, 2.0], [5.0, 0.5, 7.0, 4.0]]  # means 5, 1, 8, 3
+    est = estimate_properties(FixedDistances(["brick", "floor", "grass", "sand"], D), None,
+                              aggregate="mean_distance")
+    assert list(est) == ["floor", "sand"]
+    assert sum(est.values()) == pytest.approx(1.0)
+    assert est["floor"] == pytest.approx(3.0 / 4.0) and est["sand"] == pytest.approx(1.0 / 4.0)
+
+
+def test_weights_equal_one_minus_eq8_on_the_segment():
+    # new point on the segment between n1 and n2 at fraction t from n1: d1 = t L, d2 = (1-t) L
+    L, t = 10.0, 0.16
+    x1, x2 = property_weights(t * L, (1 - t) * L)
+    eq8 = (t * L) / L  # seed B eq. 8 as printed: the fraction of the way towards n2
+    assert x1 == pytest.approx(1 - eq8) and x2 == pytest.approx(eq8)
+    np.testing.assert_allclose(property_weights(np.array([0.0, 1.0]), np.array([0.0, 3.0]))[0],
+                               [0.5, 0.75])
+
+
+def test_nearest_two_ignores_nan_rows_and_validates():
+    D = np.array([[1.0, 2.0, 3.0], [np.nan, np.nan, np.nan]])
+    assert nearest_two(D) == (0, 1, 1.0, 2.0)
+    with pytest.raises(ValueError, match="n_classes >= 2"):
+        nearest_two(np.ones((3, 1)))
+    with pytest.raises(ValueError, match="no usable window"):
+        nearest_two(np.full((2, 3), np.nan))
+
+
+def test_physical_properties_are_weighted_catalogue_values():
+    D = [[1.0, 3.0, 9.0]] * 4
+    det = FixedDistances(["floor", "sand", "grass"], D)
+    out = estimate_physical_properties(det, None, aggregate="mean_distance")
+    x1, x2 = 0.75, 0.25
+    floor, sand = TERRAINS["floor"], TERRAINS["sand"]
+    assert out["weights"] == pytest.approx({"floor": x1, "sand": x2})
+    e = out["log10_youngs_modulus"]
+    want = x1 * math.log10(floor.youngs_modulus) + x2 * math.log10(sand.youngs_modulus)
+    assert e["value"] == pytest.approx(want)
+    spread = math.sqrt(x1 * x2) * abs(math.log10(floor.youngs_modulus) - math.log10(sand.youngs_modulus))
+    assert e["std"] == pytest.approx(spread)  # identical windows: no per-window spread
+    assert out["damping"]["value"] == pytest.approx(x1 * floor.damping + x2 * sand.damping)
+    # per-window spread adds in quadrature
+    D2 = [[1.0, 3.0, 9.0], [3.0, 1.2, 9.0], [1.0, 4.0, 9.0]]
+    out2 = estimate_physical_properties(FixedDistances(["floor", "sand", "grass"], D2), None,
+                                          aggregate="mean_distance")
+    k1, k2, d1, d2 = nearest_two(np.array(D2))
+    w, _ = property_weights(np.array(D2)[:, k1], np.array(D2)[:, k2])
+    X1, X2 = property_weights(d1, d2)
+    v1, v2 = floor.roughness_rms, sand.roughness_rms
+    between = math.sqrt(X1 * X2) * abs(v1 - v2)
+    sem = np.std(w * v1 + (1 - w) * v2) / math.sqrt(3)
+    assert out2["roughness_rms"]["std"] == pytest.approx(math.hypot(between, sem))
+
+
+def test_physical_properties_custom_catalogue_and_missing_terrain():
+    det = FixedDistances(["a", "b"], [[1.0, 1.0]])
+    out = estimate_physical_properties(det, None, catalogue={"a": {"damping": 1.0}, "b": {"damping": 3.0}},
+                                       parameters=("damping",), aggregate="mean_distance")
+    assert out["damping"]["value"] == pytest.approx(2.0)
+    with pytest.raises(ValueError, match="not in the catalogue"):
+        estimate_physical_properties(det, None, aggregate="mean_distance")
+    with pytest.raises(TypeError, match="mean_distance"):
+        estimate_properties(det, None)  # no features(): the mean feature cannot be formed
+    with pytest.raises(ValueError, match="aggregate"):
+        estimate_properties(det, None, aggregate="median")
+
+
+def test_on_a_fitted_detector():
+    train = synthetic_whisker_recordings(("floor", "sand", "cobblestone", "carpet"), duration=60.0,
+                                         random_state=31)
+    test = synthetic_whisker_recordings(("carpet",), duration=30.0, random_state=32)
+    X, y = panel(train, ["floor", "sand", "cobblestone"])
+    det = NoveltyDetector().fit(X, y)
+    Xn, _ = panel(test)
+    est = estimate_properties(det, Xn)
+    assert len(est) == 2 and set(est) <= {"floor", "sand", "cobblestone"}
+    assert sum(est.values()) == pytest.approx(1.0)
+    weights = list(est.values())
+    assert weights[0] >= weights[1]
+    D = det.distances_from_features(det.features(Xn).mean(axis=0)[None])[0]
+    assert list(est)[0] == det.classes_[np.argmin(D)]
+    assert list(est)[1] == det.classes_[np.argsort(D)[1]]
+    x1 = np.sort(D)[1] / (np.sort(D)[0] + np.sort(D)[1])
+    assert weights[0] == pytest.approx(x1)
+    per_window = estimate_properties(det, Xn, aggregate="mean_distance")
+    assert sum(per_window.values()) == pytest.approx(1.0)
+    phys = estimate_physical_properties(det, Xn)
+    assert all(np.isfinite(phys[p]["value"]) and phys[p]["std"] >= 0 for p in
+               ("log10_youngs_modulus", "damping", "roughness_rms"))
+
+
+def test_rejects_a_non_detector():
+    with pytest.raises(TypeError, match="NoveltyDetector"):
+        estimate_properties(object(), None)

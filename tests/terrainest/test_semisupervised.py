@@ -1,0 +1,280 @@
+"""Seed B's semi-supervised system (section IV): buffer, create, auto-label, retrain, balance."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from terrainest.evaluation.seed_b import panel, semi_supervised_stream, synthetic_whisker_recordings
+from terrainest.models.semisupervised import SemiSupervisedTerrainClassifier
+
+KNOWN = ("cobblestone", "brick", "grass", "sand", "floor")
+NEW = "carpet"
+PARAMS = dict(m_disc=8.0, rule="distance", agree_distance=40.0, random_state=0)
+
+
+@pytest.fixture(scope="module")
+def data():
+    train = synthetic_whisker_recordings(KNOWN, duration=330.0, random_state=41)
+    test = synthetic_whisker_recordings(KNOWN, duration=60.0, random_state=43)
+    new = synthetic_whisker_recordings((NEW,), duration=330.0, random_state=42)
+    X, y = panel(train)
+    Xk, yk = panel(test)
+    Xn, _ = panel(new)
+    return X, y, Xk, yk, Xn
+
+
+@pytest.fixture()
+def model(data):
+    X, y, *_ = data
+    return SemiSupervisedTerrainClassifier(**PARAMS).fit(X, y)
+
+
+def created(model):
+    return [e["class"] for e in model.events_ if e["event"] == "created"]
+
+
+def test_fit_balances_the_database_at_n_per_class(model, data):
+    X, y, *_ = data
+    assert all(np.sum(y == c) > 200 for c in KNOWN)
+    assert {c: v.shape[0] for c, v in model.db_.items()} == {c: 200 for c in KNOWN}
+    assert model.classes_.tolist() == sorted(KNOWN) + ["new"]
+
+
+def test_new_stream_creates_exactly_one_class_after_30_segments(model, data):
+    *_, Xn = data
+    assert np.all(model.predict(Xn[:30]) == "new")
+    model.partial_fit(Xn[:29])
+    assert created(model) == [] and model.buffer_.shape[0] == 29  # first one pending, then pairs
+    model.partial_fit(Xn[29:30])
+    assert created(model) == ["new_1"]
+    assert model.buffer_.shape[0] == 0 and model.db_["new_1"].shape[0] == 30
+    props = model.properties_["new_1"]
+    assert sum(props["weights"].values()) == pytest.approx(1.0)
+    assert set(props["weights"]) <= set(KNOWN)
+    assert set(props["physical"]) == {"log10_youngs_modulus", "damping", "roughness_rms"}
+    model.partial_fit(Xn[30:100])
+    assert created(model) == ["new_1"]
+    assert np.mean(model.predict(Xn[100:]) == "new_1") > 0.9
+    assert "new_1" in model.classes_ and "new_1" not in model.readout_classes_
+
+
+def test_new_class_is_promoted_to_the_readout_at_n_per_class(model, data):
+    *_, Xk, yk, Xn = data
+    assert Xn.shape[0] >= 200
+    model.partial_fit(Xn[:199])
+    assert "new_1" not in model.readout_classes_
+    model.partial_fit(Xn[199:200])
+    assert {"event": "promoted", "class": "new_1", "segment": 200} in model.events_
+    assert model.events_[-1] == {"event": "retrained", "class": "new_1", "segment": 200}
+    assert "new_1" in model.readout_classes_
+    assert {c: v.shape[0] for c, v in model.db_.items()} == {c: 200 for c in KNOWN + ("new_1",)}
+    assert np.mean(model.predict(Xn[200:]) == "new_1") > 0.9
+    assert np.mean(model.predict(Xk) == yk) > 0.9
+
+
+def test_retraining_after_20_segments_of_a_class(model, data):
+    _, _, Xk, yk, _ = data
+    floor = Xk[(yk == "floor") & (model.predict(Xk) == "floor")]
+    assert floor.shape[0] >= 20
+    model.partial_fit(floor[:19])
+    assert model.n_retrains_ == 0 and model.counts_["floor"] == 19
+    before = model.gaussians_.means.copy()
+    model.partial_fit(floor[19:20])
+    assert model.n_retrains_ == 1 and model.counts_["floor"] == 0
+    assert model.events_[-1] == {"event": "retrained", "class": "floor", "segment": 20}
+    assert not np.array_equal(before, model.gaussians_.means)
+    assert model.db_["floor"].shape[0] == 200  # FIFO: still N windows
+
+
+def test_isolated_new_windows_never_enter_the_buffer(model, data):
+    _, _, Xk, yk, Xn = data
+    known = Xk[model.predict(Xk) == yk][:40]
+    stream = np.stack([w for pair in zip(known, Xn[:40]) for w in pair])  # known, new, known, ...
+    model.partial_fit(stream)
+    assert model.buffer_.shape[0] == 0 and created(model) == []
+    strict = SemiSupervisedTerrainClassifier(**{**PARAMS, "agree_distance": 1e-6}).fit(*data[:2])
+    strict.partial_fit(Xn[:40])
+    assert strict.buffer_.shape[0] == 0  # consecutive new windows that do not agree
+
+
+def test_update_known_false_keeps_the_database(data):
+    X, y, Xk, _, _ = data
+    m = SemiSupervisedTerrainClassifier(**PARAMS, update_known=False).fit(X, y)
+    m.partial_fit(Xk)
+    assert m.n_retrains_ == 0 and all(v.shape[0] == 200 for v in m.db_.values())
+
+
+def test_predict_proba_columns_and_rows(model, data):
+    _, _, Xk, _, Xn = data
+    model.partial_fit(Xn[:40])
+    Xa = np.concatenate([Xk[:50], Xn[40:90]])
+    P = model.predict_proba(Xa)
+    assert P.shape == (100, len(KNOWN) + 2)
+    assert model.classes_.tolist() == sorted(KNOWN) + ["new_1", "new"]
+    np.testing.assert_allclose(P.sum(axis=1), 1.0)
+    pred = model.predict(Xa)
+    agree = np.mean(model.classes_[P.argmax(axis=1)] == pred)
+    assert agree > 0.95
+
+
+def test_state_round_trip_keeps_the_buffer_and_continues_identically(model, data):
+    _, _, Xk, _, Xn = data
+    model.partial_fit(Xn[:45])  # creates new_1, nothing pending
+    model.partial_fit(Xk[:7])
+    model.partial_fit(Xn[200:212])  # close to new_1 now: counted for new_1
+    model.partial_fit(Xn[-3:])
+    arrays, meta = model.get_state()
+    text = json.dumps(meta)  # JSON-ready
+    assert all(isinstance(v, np.ndarray) and v.dtype.kind == "f" for v in arrays.values())
+    clone = SemiSupervisedTerrainClassifier.from_state({k: v.copy() for k, v in arrays.items()},
+                                                       json.loads(text))
+    Xa = np.concatenate([Xk, Xn])
+    np.testing.assert_array_equal(clone.predict(Xa), model.predict(Xa))
+    np.testing.assert_array_equal(clone.predict_proba(Xa), model.predict_proba(Xa))
+    np.testing.assert_array_equal(clone.buffer_, model.buffer_)
+    np.testing.assert_array_equal(clone.pending_, model.pending_)
+    # continue the stream on both: same events and state
+    for m in (model, clone):
+        m.partial_fit(Xk[7:40])
+        m.partial_fit(Xn[45:120])
+    assert clone.events_ == model.events_
+    a2, m2 = model.get_state()
+    b2, n2 = clone.get_state()
+    assert m2 == n2 and a2.keys() == b2.keys()
+    for k in a2:
+        np.testing.assert_array_equal(a2[k], b2[k])
+
+
+def test_buffer_survives_a_save_load(model, data):
+    *_, Xn = data
+    model.partial_fit(Xn[:12])
+    arrays, meta = model.get_state()
+    clone = SemiSupervisedTerrainClassifier.from_state(arrays, json.loads(json.dumps(meta)))
+    assert clone.buffer_.shape[0] == 12  # pairs of agreeing windows
+    clone.partial_fit(Xn[12:30])
+    assert created(clone) == ["new_1"]
+
+
+def test_labelled_partial_fit_adds_a_class(model, data):
+    *_, Xn = data
+    model.partial_fit(Xn[:60], np.array(["carpet"] * 60))
+    assert "carpet" in model.readout_classes_ and model.n_retrains_ == 1
+    assert np.mean(model.predict(Xn[60:]) == "carpet") > 0.9
+
+
+def test_seed_rule_default_and_stream_protocol(data):
+    X, y, Xk, yk, Xn = data
+    m = SemiSupervisedTerrainClassifier(random_state=0).fit(X, y)
+    assert m.rule == "seed" and m.m_disc == 17.0 and m.buffer_size == 30
+    assert np.mean(m.predict(Xk) == yk) > 0.9
+
+
+def test_stream_protocol_function():
+    train = synthetic_whisker_recordings(KNOWN + (NEW,), duration=150.0, random_state=44)
+    test = synthetic_whisker_recordings(KNOWN + (NEW,), duration=150.0, random_state=45)
+    res = semi_supervised_stream(train, test, m_disc=8.0, rule="distance", agree_distance=40.0)
+    assert list(res["created"]) == ["new_1"]
+    assert res["unknown_in_created"] > 0.8
+    json.dumps(res)
+
+
+@pytest.mark.parametrize("params, match", [
+    ({"m_disc": 0.0}, "m_disc"), ({"p_disc": 1.0}, "p_disc"), ({"buffer_size": 0}, "buffer_size"),
+    ({"retrain_every": 1.5}, "retrain_every"), ({"n_per_class": 1}, "n_per_class"),
+    ({"agree_distance": -1.0}, "agree_distance"), ({"new_prefix": ""}, "new_prefix"),
+    ({"rule": "x"}, "rule"), ({"agree_distance": "near"}, "agree_distance"),
+])
+def test_bad_parameters_raise(data, params, match):
+    X, y, *_ = data
+    with pytest.raises(ValueError, match=match):
+        SemiSupervisedTerrainClassifier(**params).fit(X, y)
+
+
+def test_bad_inputs_raise(model, data):
+    X, y, *_ = data
+    with pytest.raises(ValueError, match="not fitted"):
+        SemiSupervisedTerrainClassifier().partial_fit(X)
+    with pytest.raises(ValueError, match="channel"):
+        model.partial_fit(X[:, :2])
+    with pytest.raises(ValueError, match="dimension"):
+        model.predict(X[0])
+    with pytest.raises(ValueError, match="reserved"):
+        model.partial_fit(X[:2], np.array(["new", "new"]))
+    lossy = X[:2].copy()
+    lossy[0, 0, 5] = np.inf
+    with pytest.raises(ValueError, match="infinite"):
+        model.partial_fit(lossy)
+    with pytest.raises(ValueError, match="format"):
+        SemiSupervisedTerrainClassifier.from_state({}, {"format": "other"})
+
+
+# -- the seed-B protocol functions (terrainest.evaluation.seed_b) on synthetic recordings --------
+SIX = KNOWN + (NEW,)
+
+
+@pytest.fixture(scope="module")
+def recordings():
+    train = synthetic_whisker_recordings(SIX, duration=90.0, random_state=51)
+    test = synthetic_whisker_recordings(SIX, duration=60.0, random_state=52)
+    return train, test
+
+
+def test_protocol_detection_rates(recordings):
+    from terrainest.evaluation.seed_b import detection_rates
+    res = detection_rates(*recordings, m_disc=(4.0, 8.0, 17.0))
+    json.dumps(res)
+    assert set(res["held_out"]) == {"cobblestone", "brick", "carpet", "floor"}
+    for r in res["held_out"].values():
+        for rule in (r, r["distance_rule"]):
+            assert len(rule["new_detected"]) == 3
+            assert rule["new_detected"] == sorted(rule["new_detected"], reverse=True)  # stricter M_disc
+            assert rule["known_accepted"] == sorted(rule["known_accepted"])
+        # the seed rule only ever turns "new" into "known"
+        assert all(a <= b for a, b in zip(r["new_detected"], r["distance_rule"]["new_detected"]))
+    assert res["held_out"]["cobblestone"]["distance_rule"]["new_detected"][0] > 0.8
+
+
+def test_protocol_confusion_and_length(recordings):
+    from terrainest.evaluation.seed_b import accuracy_vs_length, confusion_matrices
+    res = confusion_matrices(*recordings, n_trials=2, m_disc=8.0, rule="distance")
+    json.dumps(res)
+    M = np.array(res["semi_supervised"]["matrix"])
+    assert M.shape == (6, 6) and res["semi_supervised"]["cols"][-1] == "new"
+    np.testing.assert_allclose(M.sum(axis=1), 1.0)
+    assert res["supervised"]["accuracy"]["mean"] > 0.9
+    again = confusion_matrices(*recordings, n_trials=2, m_disc=8.0, rule="distance")
+    assert again == res  # seeded
+    curve = accuracy_vs_length(*recordings, lengths=(50, 150))
+    assert curve["seconds"] == [0.5, 1.5] and len(curve["supervised_accuracy"]) == 2
+
+
+def test_protocol_properties_disturbance_and_speed(recordings):
+    from terrainest.evaluation.seed_b import (
+        disturbance_comparison,
+        property_estimates,
+        speed_comparison,
+    )
+    train, test = recordings
+    props = property_estimates(train, test, held_out=("carpet",))
+    assert sum(props["carpet"]["weights"].values()) == pytest.approx(1.0)
+    assert "truth" in props["carpet"] and "physical" in props["carpet"]
+    json.dumps(props)
+    dist = disturbance_comparison(train, test["floor"], test["sand"], m_disc=8.0, rule="distance")
+    assert dist["clean"]["accuracy"] > dist["disturbed"]["accuracy"]
+    speeds = speed_comparison({0.2: recordings, 0.4: recordings}, m_disc=8.0)
+    assert speeds["speed"] == [0.2, 0.4] and speeds["known_accuracy"][0] == speeds["known_accuracy"][1]
+    with pytest.raises(ValueError, match="unknown terrain"):
+        speed_comparison({0.2: recordings}, unknown="ice")
+
+
+@pytest.mark.slow
+def test_protocol_run_on_whisker_rig():
+    pytest.importorskip("terrainest.physics.whisker")
+    from terrainest.evaluation.seed_b import run
+    res = run(quick=True, speeds=(0.2,), n_trials=1, m_disc=5.0, rule="distance")
+    json.dumps(res)
+    assert res["fig_8"]["supervised"]["accuracy"]["mean"] > 0.5
+    assert res["calibrated"]["rule"] == "distance"
