@@ -266,9 +266,11 @@ class DisturbanceObserver:
         the least-squares start, the gate and the stuck threshold use all of them).
     channel_reduce : {"min", "mean"}
         How per-channel reliabilities combine into one per window.
-    engine : {"filterpy", "numpy"}
+    engine : {"filterpy", "numpy", "scalar"}
         ``"filterpy"`` steps a :class:`filterpy.kalman.KalmanFilter`; ``"numpy"`` runs the same
-        equations without filterpy's bookkeeping, about 4x faster (equal to 1e-10 in the tests).
+        equations without filterpy's bookkeeping, about 4x faster; ``"scalar"`` runs them on
+        Python floats (the state has only ``order + 1`` entries), several times faster again.
+        All three agree to 1e-10 (tests).
 
     Attributes
     ----------
@@ -325,8 +327,8 @@ class DisturbanceObserver:
             raise ValueError(f"bump_weight must be >= 0, got {self.bump_weight!r}")
         if not (math.isfinite(self.scale_memory) and self.scale_memory >= 1):
             raise ValueError(f"scale_memory must be >= 1 sample, got {self.scale_memory!r}")
-        if self.engine not in ("filterpy", "numpy"):
-            raise ValueError(f"engine must be 'filterpy' or 'numpy', got {self.engine!r}")
+        if self.engine not in ("filterpy", "numpy", "scalar"):
+            raise ValueError(f"engine must be 'filterpy', 'numpy' or 'scalar', got {self.engine!r}")
         if self.channel_reduce not in ("min", "mean"):
             raise ValueError(f"channel_reduce must be 'min' or 'mean', got {self.channel_reduce!r}")
 
@@ -428,7 +430,9 @@ class DisturbanceObserver:
         p = int(self.order)
         n = y.size
         kf = self._make_kf(j)
-        if self.engine == "numpy":
+        if self.engine == "scalar" and p == 2:
+            return self._run_channel_order2(j, kf, y, skip)
+        if self.engine in ("numpy", "scalar"):
             kf = _LeanKalman(kf)
         r = float(self.measurement_var_[j])
         gate = float(self.gate_[j])
@@ -463,6 +467,77 @@ class DisturbanceObserver:
             if self.adaptive:
                 lam = min(max((1.0 - beta) * lam + beta * raw / trunc, 1e-4), 1e4)
             dist[t] = kf.x[p, 0]
+        if self.bump_hold and bump.any():
+            hits = np.flatnonzero(bump)
+            ext = (hits[:, None] + np.arange(1, int(self.bump_hold) + 1)[None, :]).ravel()
+            bump[ext[ext < n]] = True
+        return bump, nis, dist
+
+    def _run_channel_order2(self, j: int, kf: KalmanFilter, y: np.ndarray, skip: np.ndarray):
+        """`_run_channel` for order 2 on Python floats: the same predict / gate / update
+        equations as `_LeanKalman` with the 3x3 algebra written out (F = [[a1, a2, 0],
+        [1, 0, 0], [0, 0, 1]], h = [1, 0, 1], Q = diag(q, 0, q_d))."""
+        n = y.size
+        a1, a2 = float(kf.F[0, 0]), float(kf.F[0, 1])
+        q, qd, r = float(kf.Q[0, 0]), float(kf.Q[2, 2]), float(kf.R[0, 0])
+        x0, x1, x2 = (float(v) for v in kf.x[:, 0])
+        P = kf.P
+        p00, p01, p02, p11, p12, p22 = (float(P[0, 0]), float(P[0, 1]), float(P[0, 2]),
+                                        float(P[1, 1]), float(P[1, 2]), float(P[2, 2]))
+        gate = float(self.gate_[j])
+        beta = 1.0 / float(self.scale_memory)
+        trunc = float(chi2.cdf(gate, 3) / chi2.cdf(gate, 1))
+        adaptive, max_gated = bool(self.adaptive), int(self.max_gated)
+        lam = 1.0
+        gated_run = 0
+        bump = np.zeros(n, dtype=bool)
+        nis = np.full(n, np.nan)
+        dist = np.empty(n)
+        yc = (y - self.mean_[j]).tolist()
+        sk = skip.tolist()
+        for t in range(n):
+            # predict: x = F x, P = F P F^T + Q
+            x0, x1 = a1 * x0 + a2 * x1, x0
+            f00 = a1 * p00 + a2 * p01
+            f01 = a1 * p01 + a2 * p11
+            f02 = a1 * p02 + a2 * p12
+            n00 = a1 * f00 + a2 * f01 + q
+            n01 = f00
+            n02 = f02
+            n11 = p00
+            n12 = p02
+            p00, p01, p02, p11, p12 = n00, n01, n02, n11, n12
+            p22 = p22 + qd
+            if sk[t]:
+                dist[t] = x2
+                continue
+            z = yc[t]
+            e = z - (x0 + x2)
+            S = p00 + 2.0 * p02 + p22 + r
+            raw = e * e / S
+            v = raw / lam
+            nis[t] = v
+            if v > gate:
+                bump[t] = True
+                if gated_run < max_gated:
+                    gated_run += 1
+                    dist[t] = x2 + e
+                    continue
+            else:
+                gated_run = 0
+            # update with h = [1, 0, 1]
+            h0, h1, h2 = p00 + p02, p01 + p12, p02 + p22
+            g = e / S
+            x0, x1, x2 = x0 + h0 * g, x1 + h1 * g, x2 + h2 * g
+            p00 -= h0 * h0 / S
+            p01 -= h0 * h1 / S
+            p02 -= h0 * h2 / S
+            p11 -= h1 * h1 / S
+            p12 -= h1 * h2 / S
+            p22 -= h2 * h2 / S
+            if adaptive:
+                lam = min(max((1.0 - beta) * lam + beta * raw / trunc, 1e-4), 1e4)
+            dist[t] = x2
         if self.bump_hold and bump.any():
             hits = np.flatnonzero(bump)
             ext = (hits[:, None] + np.arange(1, int(self.bump_hold) + 1)[None, :]).ravel()

@@ -31,9 +31,10 @@ from terrainest.evaluation.common import random_course, simulate_course, trainin
 from terrainest.physics import TERRAINS, inject_faults
 
 MODE = os.environ.get("TERRAINEST_NOTEBOOK_MODE", "full")  # "full", "quick" or "test"
-SIZES = {"test": dict(train=20.0, course=40.0, levels=(0.0, 0.3), splits=1),
-         "quick": dict(train=90.0, course=150.0, levels=(0.0, 0.1, 0.2, 0.3, 0.5), splits=3),
-         "full": dict(train=300.0, course=300.0, levels=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5), splits=10)}[MODE]
+SIZES = {"test": dict(train=20.0, course=40.0, levels=(0.0, 0.3), splits=1, runs=3),
+         "quick": dict(train=90.0, course=150.0, levels=(0.0, 0.1, 0.2, 0.3, 0.5), splits=3, runs=None),
+         "full": dict(train=300.0, course=300.0, levels=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5), splits=10,
+                      runs=None)}[MODE]
 SEED = 0
 NOVEL = "carpet"
 known = [t for t in TERRAINS if t != NOVEL]
@@ -99,7 +100,7 @@ from terrainest.evaluation import borealtc
 
 data_dir = os.environ.get("TERRAINEST_BOREALTC", str(default_borealtc_dir()))
 if os.path.isdir(data_dir):
-    result = borealtc.run(data=data_dir, seed=SEED, splits=SIZES["splits"])
+    result = borealtc.run(data=data_dir, seed=SEED, splits=SIZES["splits"], runs_per_class=SIZES["runs"])
     for name in ("imu", "pro", "fused"):
         r = result[name]
         print(f"{name:6s} filtered {r['filtered_accuracy']['mean']:.3f} "

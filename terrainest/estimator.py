@@ -56,6 +56,13 @@ def catalogue_properties(name: str) -> np.ndarray | None:
     return np.array([math.log10(terrain.youngs_modulus), terrain.damping, terrain.roughness_rms])
 
 
+def _observer_signals(signals: list[np.ndarray], budget: int = 30000) -> list[np.ndarray]:
+    """An equal share of every recording, `budget` samples in all, to fit an observer on
+    (its gate and stuck threshold run over all of it, at Python speed)."""
+    share = max(200, budget // max(1, len(signals)))
+    return [sig[:share] for sig in signals]
+
+
 def _default_sensors() -> dict[str, Any]:
     from terrainest.models.eigen import EigenFeatureClassifier
     from terrainest.models.esn import EchoStateClassifier
@@ -162,8 +169,7 @@ class TerrainEstimator:
     disturbance : bool
         Fit a `terrainest.filters.DisturbanceObserver` per sensor on the training signals; a
         window's reliability is then the smaller of its valid fraction and the observer's
-        reliability (bumps, stuck or flat-lined samples), computed on the window and the
-        ``lead_in`` seconds before it.
+        reliability (bumps, stuck or flat-lined samples).
     random_state : int, Generator or None
 
     Attributes
@@ -277,8 +283,8 @@ class TerrainEstimator:
         self.observers_ = {}
         if self.disturbance:
             for s in self.sensor_names_:
-                self.observers_[s] = DisturbanceObserver(engine="numpy", max_fit_samples=3000).fit(
-                    [r.signals for r in recordings[s]])
+                self.observers_[s] = DisturbanceObserver(engine="scalar", max_fit_samples=3000).fit(
+                    _observer_signals([r.signals for r in recordings[s]]))
         self.fusion_weights_ = self._learn_fusion(panels)
         self.class_properties_ = {}
         for k in self.classes_:
@@ -432,11 +438,29 @@ class TerrainEstimator:
             out[i] = r.min() if obs.channel_reduce == "min" else r.mean()
         return out
 
+    def _stream_reliability(self, sensor: str, rec: Recording, starts: np.ndarray) -> np.ndarray:
+        """Observer reliability of the windows at `starts`, from one pass over the recording."""
+        obs = self.observers_[sensor]
+        fs = rec.sample_rate
+        length = max(1, int(round(self.window * fs)))
+        fl = obs.flags(rec.signals)
+        bad = np.vstack([np.zeros((1, rec.n_channels)), np.cumsum(fl.lost | fl.stuck, axis=0)])
+        bump = np.vstack([np.zeros((1, rec.n_channels)),
+                          np.cumsum(fl.bump & ~(fl.lost | fl.stuck), axis=0)])
+        a = np.searchsorted(rec.t, starts - 1e-9 / fs, side="left")
+        b = np.minimum(a + length, rec.n_samples)
+        r = 1.0 - ((bad[b] - bad[a]) + obs.bump_weight * (bump[b] - bump[a])) / float(length)
+        r = np.clip(r, 0.0, 1.0)
+        return r.min(axis=1) if obs.channel_reduce == "min" else r.mean(axis=1)
+
     def _measure(self, panels: Mapping[str, np.ndarray],
-                 extended: Mapping[str, np.ndarray] | None = None) -> dict[str, Any]:
+                 extended: Mapping[str, np.ndarray] | None = None,
+                 observed: Mapping[str, np.ndarray] | None = None) -> dict[str, Any]:
         """Every sensor's robust log-likelihoods for a batch of windows, and their fused sum.
 
-        `extended` holds the same windows with their lead-in (for the disturbance observer).
+        `extended` holds the same windows with their lead-in, for the disturbance observer (the
+        streaming path); `observed` holds observer reliabilities computed already (the batch
+        path, from one pass over each recording).
         Returns a dict with ``loglik`` (sensor -> (n, H) floored rows, NaN where missing),
         ``weight`` (sensor -> (n,) tempering weight) and ``total`` ((n, H), NaN rows where no
         sensor had a measurement).
@@ -456,7 +480,9 @@ class TerrainEstimator:
             missing = np.isnan(ll).all(axis=1)
             ll = floor_loglik(np.where(np.isnan(ll), 0.0, ll), self.floor)
             ll[missing] = np.nan
-            if extended is not None and s in self.observers_:
+            if observed is not None and s in observed:
+                rel = np.minimum(rel, observed[s])
+            elif extended is not None and s in extended:
                 rel = np.minimum(rel, self._observed_reliability(s, extended[s], X.shape[2]))
             w = np.clip(self.fusion_weights_.get(s, 1.0) * rel, 0.0, 1.0)
             w[missing] = 0.0
@@ -600,15 +626,15 @@ class TerrainEstimator:
         if reset:
             self.reset()
         starts = window_grid(recordings, self.window, self._step)
-        panels, extended, truth = {}, {}, None
+        panels, observed, truth = {}, {}, None
         for s, rec in recordings.items():
             X, y = windows_at(rec, starts, self.window)
             panels[s] = X
             if s in self.observers_:
-                extended[s] = self._with_lead_in(rec, starts)
+                observed[s] = self._stream_reliability(s, rec, starts)
             truth = y if truth is None else np.where(truth == "", y, truth)
         rows = []
-        offset, meas = 0, self._measure(panels, extended)
+        offset, meas = 0, self._measure(panels, observed=observed)
         for k in range(starts.size):
             j = k - offset
             out = self._advance(meas["total"][j], {s: panels[s][k] for s in panels})
@@ -618,21 +644,9 @@ class TerrainEstimator:
                 out["event"].update({"window": k, "t": float(starts[k] + self.window)})
                 if k + 1 < starts.size:  # the models changed: measure the rest anew
                     offset, meas = k + 1, self._measure({s: panels[s][k + 1:] for s in panels},
-                                                        {s: extended[s][k + 1:] for s in extended})
+                                                        observed={s: v[k + 1:] for s, v in observed.items()})
             rows.append(out)
         return self._trace(starts + self.window, truth, rows, list(panels))
-
-    def _with_lead_in(self, rec: Recording, starts: np.ndarray) -> np.ndarray:
-        """Windows with `LEAD_IN` seconds before them (NaN before the recording's start)."""
-        fs = rec.sample_rate
-        lead = int(round(LEAD_IN * fs))
-        length = max(1, int(round(self.window * fs)))
-        first = np.searchsorted(rec.t, starts - 1e-9 / fs, side="left") - lead
-        idx = first[:, None] + np.arange(lead + length)[None, :]
-        valid = (idx >= 0) & (idx < rec.n_samples)
-        X = rec.signals[np.clip(idx, 0, rec.n_samples - 1)].transpose(0, 2, 1).copy()
-        X[np.broadcast_to(~valid[:, None, :], X.shape)] = np.nan
-        return X
 
     def _trace(self, t: np.ndarray, truth: np.ndarray, rows: list[dict], sensors: list[str]) -> BeliefTrace:
         hyps = self.hypotheses
@@ -682,6 +696,13 @@ class TerrainEstimator:
         list of dict
             For every window completed by these samples: ``posterior`` (over `hypotheses`),
             ``map``, ``event`` (a created class or None), ``property_mean``, ``property_std``.
+
+        Notes
+        -----
+        Without a disturbance observer the results equal `run`'s exactly. With one, each window's
+        observer reliability comes from a pass over the window and the `LEAD_IN` seconds before
+        it (`run` makes one pass over the whole recording), so the two can differ slightly in
+        windows near a bump.
         """
         self._check_fitted()
         if set(samples) != set(self.sensor_names_):

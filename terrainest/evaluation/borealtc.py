@@ -24,7 +24,7 @@ __all__ = ["run"]
 
 def run(*, data: Any = None, seed: int = 0, splits: int = 10, window: float = 3.0,
         expected_duration: float = 300.0, train_fraction: float = 0.7,
-        progress: bool = False) -> dict[str, Any]:
+        runs_per_class: int | None = None, progress: bool = False) -> dict[str, Any]:
     """Evaluate single-sensor and fused filtering on BorealTC.
 
     Parameters
@@ -41,6 +41,8 @@ def run(*, data: Any = None, seed: int = 0, splits: int = 10, window: float = 3.
         The filter's expected time on one terrain (s); BorealTC runs are single-terrain.
     train_fraction : float
         Fraction of runs used for training in every split.
+    runs_per_class : int, optional
+        Use only the first runs of every class (for quick checks); default all.
 
     Returns
     -------
@@ -57,6 +59,14 @@ def run(*, data: Any = None, seed: int = 0, splits: int = 10, window: float = 3.
     if not (0 < train_fraction < 1):
         raise ValueError(f"train_fraction must be in (0, 1), got {train_fraction!r}")
     runs = load_borealtc(data)
+    if runs_per_class is not None:
+        kept: dict[str, int] = {}
+        subset = []
+        for r in runs:
+            if kept.get(r.terrain, 0) < runs_per_class:
+                subset.append(r)
+                kept[r.terrain] = kept.get(r.terrain, 0) + 1
+        runs = subset
     rng = as_generator(seed)
     setups = {"imu": ("imu",), "pro": ("pro",), "fused": ("imu", "pro")}
     out: dict[str, Any] = {name: {"filtered_accuracy": [], "window_accuracy": [], "fusion_weights": []}

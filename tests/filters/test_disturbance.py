@@ -177,3 +177,23 @@ def test_real_borealtc_imu_false_alarms_and_bump_recall(borealtc_dir):
         false_alarms.append(fl.bump[~fault_mask(faulty, "bump")].any(axis=1).mean())
     assert events >= 20 and hits / events >= 0.9
     assert max(false_alarms) <= 0.01
+
+
+def test_scalar_engine_equals_numpy_engine():
+    rng = np.random.default_rng(11)
+    y = np.zeros((5000, 2))
+    e = rng.normal(size=(5000, 2))
+    for t in range(2, 5000):
+        y[t] = 1.2 * y[t - 1] - 0.5 * y[t - 2] + e[t]
+    y[3000:3010] += 20.0
+    y[4000:4030, 1] = np.nan
+    out = {}
+    for engine in ("numpy", "scalar"):
+        obs = DisturbanceObserver(engine=engine).fit([y[:2500]])
+        out[engine] = obs.flags(y)
+    a, b = out["numpy"], out["scalar"]
+    np.testing.assert_array_equal(a.bump, b.bump)
+    np.testing.assert_array_equal(a.lost, b.lost)
+    np.testing.assert_allclose(a.nis, b.nis, rtol=1e-10, atol=1e-10, equal_nan=True)
+    np.testing.assert_allclose(a.disturbance, b.disturbance, rtol=1e-10, atol=1e-10)
+    assert a.bump[3000:3010].all()

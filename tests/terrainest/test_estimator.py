@@ -97,17 +97,35 @@ def test_subset_of_sensors(fitted):
     assert trace.accuracy(settle=3.0) >= 0.9
 
 
-def test_step_streaming_equals_run(fitted):
-    recs = course_recordings([("a", 6.0), ("c", 6.0)], 500)
-    trace = fitted.run(recs)
-    fitted.reset()
+def _stream(est, recs, chunk=37):
+    est.reset()
     posts = []
-    for k in range(0, 1200, 37):  # uneven chunks of 0.37 s
-        chunk = {s: r.signals[k:k + 37] for s, r in recs.items()}
-        posts += [out["posterior"] for out in fitted.step(chunk)]
-    posts = np.array(posts)
+    n = next(iter(recs.values())).n_samples
+    for k in range(0, n, chunk):  # uneven chunks of 0.37 s
+        posts += [out["posterior"] for out in est.step({s: r.signals[k:k + chunk] for s, r in recs.items()})]
+    return np.array(posts)
+
+
+def test_step_streaming_equals_run_without_observer(fitted):
+    import copy
+
+    est = copy.deepcopy(fitted)
+    est.observers_ = {}
+    recs = course_recordings([("a", 6.0), ("c", 6.0)], 500)
+    trace = est.run(recs)
+    posts = _stream(est, recs)
     assert posts.shape == trace.probs.shape
     np.testing.assert_allclose(posts, trace.probs, atol=1e-12)
+
+
+def test_step_streaming_with_observer_is_close_to_run(fitted):
+    recs = {s: inject_faults(r, bumps=0.3, random_state=3) for s, r in
+            course_recordings([("a", 8.0), ("c", 8.0)], 501).items()}
+    trace = fitted.run(recs)
+    posts = _stream(fitted, recs)
+    assert posts.shape == trace.probs.shape
+    assert np.array_equal(posts.argmax(axis=1), trace.probs.argmax(axis=1))
+    assert np.abs(posts - trace.probs).max() < 0.2
 
 
 def test_deterministic():
