@@ -567,7 +567,8 @@ class HexapodLeg:
         return cpg_period(spec.mi, p["update_rate"])
 
     def simulate(self, course: "Course | Terrain | str", *, duration: float | None = None,
-                 random_state: "int | np.random.Generator | None" = None) -> Recording:
+                 random_state: "int | np.random.Generator | None" = None,
+                 progress: Any = None) -> Recording:
         """Walk over `course` and record the foot force sensor and the joints.
 
         Parameters
@@ -579,6 +580,9 @@ class HexapodLeg:
         random_state : int, Generator or None
             Seed of gait jitter, ground patches and sensor noise; equal seeds give
             bit-identical recordings.
+        progress : callable, optional
+            Called with the fraction of the run done (0..1), about a hundred times per run (for a
+            progress bar; it does not change the result).
 
         Returns
         -------
@@ -614,7 +618,7 @@ class HexapodLeg:
         rng_gait, rng_ground, rng_noise = rng.spawn(3)
         n_sub = max(1, int(math.floor(1.0 / (fs * p["time_step"]) + 1e-9)))
         h = 1.0 / (fs * n_sub)
-        sim = _simulate_leg(course, p, h, n_samples, rng_gait, rng_ground)
+        sim = _simulate_leg(course, p, h, n_samples, rng_gait, rng_ground, progress)
         area = p["bearing_area"]
         perimeter = 2.0 * math.sqrt(math.pi * area)
         embedded = np.clip(sim["sinkage"], 0.0, None)
@@ -640,7 +644,8 @@ class HexapodLeg:
 
 
 def _simulate_leg(course: Course, p: dict[str, Any], h: float, n_samples: int,
-                  rng_gait: np.random.Generator, rng_ground: np.random.Generator) -> dict:
+                  rng_gait: np.random.Generator, rng_ground: np.random.Generator,
+                  progress: Any = None) -> dict:
     """Build and solve the Exudyn model; return the sampled signals (noise-free)."""
     import exudyn as exu
     from exudyn.advancedUtilities import CreateSymbolicUserFunction
@@ -767,9 +772,15 @@ def _simulate_leg(course: Course, p: dict[str, Any], h: float, n_samples: int,
     force_out = exu.OutputVariableType.Force
     l_f, l_t = geo.femur, geo.tibia
 
+    every = max(1, n_grid // 100)
+    report = [every]
+
     def pre_step(mbs, t):
         i = min(int(t / h + 0.5), n_grid - 1)
         j = int(step_index[i])
+        if progress is not None and i >= report[0]:
+            progress(min(1.0, i / n_grid))
+            report[0] += every
         if reflex:
             delta = state["delta"]
             if motor_cmd[i] <= -1.0:  # stance command: search while the foot feels too little

@@ -319,7 +319,7 @@ class WhiskerRig:
 
     # -- simulation -------------------------------------------------------------------------
     def simulate(self, course: "Course | Terrain | str", *, duration: float | None = None,
-                 random_state: Any = None) -> Recording:
+                 random_state: Any = None, progress: Any = None) -> Recording:
         """Drive over `course` and record the three Hall channels.
 
         Parameters
@@ -331,6 +331,9 @@ class WhiskerRig:
         random_state : int, Generator or None
             Seed of the profile, speed jitter, heterogeneity and sensor noise; the same seed
             gives a bit-identical recording.
+        progress : callable, optional
+            Called with the fraction of the run done (0..1), about a hundred times per run (for a
+            progress bar; it does not change the result).
 
         Returns
         -------
@@ -357,7 +360,7 @@ class WhiskerRig:
         rng = as_generator(random_state)
         r_speed, r_profile, r_noise = rng.spawn(3)
         tables, dt, n_steps, ref = _excitation(p, course, n_out, r_speed, r_profile)
-        coords, mount = _run_exudyn(p, tables, dt, n_steps, n_out)
+        coords, mount = _run_exudyn(p, tables, dt, n_steps, n_out, progress)
         rel = coords - mount[:, None] - ref[None, :]
         distance = np.maximum(np.asarray(p["sensor_distance"])[None, :] - rel, MIN_DISTANCE)
         volts = p["sensor"].voltage(distance, rng=r_noise)
@@ -682,7 +685,8 @@ def _excitation(p, course: Course, n_out: int, r_speed, r_profile):
 
 
 # -- Exudyn model -------------------------------------------------------------------------------
-def _run_exudyn(p, tables, dt: float, n_steps: int, n_out: int) -> tuple[np.ndarray, np.ndarray]:
+def _run_exudyn(p, tables, dt: float, n_steps: int, n_out: int,
+                progress: Any = None) -> tuple[np.ndarray, np.ndarray]:
     """Build a fresh system, integrate, return magnet coordinates (n_out, 3) and mount (n_out,)."""
     import exudyn as exu
     from exudyn.advancedUtilities import CreateSymbolicUserFunction
@@ -756,10 +760,17 @@ def _run_exudyn(p, tables, dt: float, n_steps: int, n_out: int) -> tuple[np.ndar
     last = len(values) - 1
     inv_dt = 1.0 / dt
 
+    every = max(1, n_steps // 100)
+    report = [every]
+
     def pre_step(mbs, t):
-        row = values[min(int(t * inv_dt + 0.5) + 1, last)]
+        k = int(t * inv_dt + 0.5)
+        row = values[min(k + 1, last)]
         for setter, value in zip(setters, row):
             setter(value)
+        if progress is not None and k >= report[0]:
+            progress(min(1.0, k / n_steps))
+            report[0] += every
         return True
 
     mbs.SetPreStepUserFunction(pre_step)

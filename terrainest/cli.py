@@ -165,7 +165,18 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if not out.parent.exists():
         raise ValueError(f"cannot write {out}: folder {out.parent} does not exist")
     t0 = time.perf_counter()
-    rec = rig.simulate(course, random_state=args.seed)
+    if args.json or course.duration < 30.0:
+        rec = rig.simulate(course, random_state=args.seed)
+    else:
+        from tqdm.auto import tqdm
+
+        with tqdm(total=100, desc=f"simulating {course.duration:g} s", unit="%", file=sys.stderr,
+                  bar_format="{l_bar}{bar}| {n:.0f}% [{elapsed}<{remaining}]") as bar:
+            def report(fraction: float) -> None:
+                bar.update(100 * fraction - bar.n)
+
+            rec = rig.simulate(course, random_state=args.seed, progress=report)
+            bar.update(100 - bar.n)
     wall = time.perf_counter() - t0
     path = rec.save(out)
     summary = {"file": str(path), "rig": args.rig, "seconds": course.duration,

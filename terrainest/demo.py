@@ -179,7 +179,7 @@ def run_demo(out: "str | Path" = "terrainest-demo", *, quick: bool = False, seed
         "fusion_weights": est.fusion_weights_,
         "seed_a": {k: {"mean_accuracy": sa[k]["mean_accuracy"], "per_terrain": sa[k]["per_terrain_accuracy"],
                        "dropout_cost_points": sa[k]["dropout_cost_points"]}
-                   for k in ("reservoir", "sd", "metrology")},
+                   for k in ("reservoir", "reservoir_level", "sd", "metrology")},
         "seed_b": {"supervised_accuracy": sup["accuracy"], "semi_supervised": {
             k: semi[k] for k in ("new_detected", "known_accuracy", "known_flagged_new", "accuracy") if k in semi},
             "detection_vs_m_disc": {"m_disc": det["m_disc"], "mean_new_detected": det["mean_new_detected"]},
@@ -203,7 +203,8 @@ def _write_report(out: Path, summary: dict, rows: list[dict], sa: dict, belief_p
                ("median_switch_latency_s", "median switch latency [s]"),
                ("classes_created", "classes created")]
     sa_rows = [{"technique": k, **{t: v for t, v in summary["seed_a"][k]["per_terrain"].items()},
-                "mean": summary["seed_a"][k]["mean_accuracy"]} for k in ("reservoir", "sd", "metrology")]
+                "mean": summary["seed_a"][k]["mean_accuracy"]}
+               for k in ("reservoir", "reservoir_level", "sd", "metrology")]
     sa_cols = [("technique", "technique")] + [(t, t) for t in sa["terrains"]] + [("mean", "mean")]
     sb = summary["seed_b"]
     lines = [

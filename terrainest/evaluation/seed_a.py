@@ -3,8 +3,10 @@
 Six terrains (floor, sand, foams A-D), tetrapod gait. Training and test recordings come from
 different simulation seeds. Three techniques classify windows of the foot contact force
 (`foot_force`, the haptic feedback of seed A): the reservoir network (`EchoStateClassifier`,
-seed A's Table 1 defaults, online RLS), the standard-deviation technique (`StdDevClassifier`)
-and the metrology technique (`MetrologyClassifier`). Reported: the confusion matrices in the
+seed A's Table 1 reservoir, online RLS, with one output per terrain: ``readout="onehot"``; the
+seed's single output neuron, ``readout="level"``, is reported too as ``reservoir_level``),
+the standard-deviation technique (`StdDevClassifier`) and the metrology technique
+(`MetrologyClassifier`). Reported: the confusion matrices in the
 layout of seed A Table 2 (rows: actual, columns: Floor, Foam C, Sand, Foam B, Foam A, Foam D,
 unknown; percent), per-terrain accuracy (seed A Fig. 7), and two missing-feedback experiments:
 ``inject_faults(dropout=0.1)`` on the test data (the issue's criterion: at most 10 points
@@ -66,8 +68,10 @@ def compare(train: list, test: list, *, window_s: float = 2.0, dropout: float = 
     window = int(round(window_s * fs))
     Xtr, ytr = _panel(train, window)
     Xte, yte = _panel(test, window)
+    esn_seed = int(rng.integers(2**31))
     models = {
-        "reservoir": EchoStateClassifier(random_state=int(rng.integers(2**31))),
+        "reservoir": EchoStateClassifier(readout="onehot", random_state=esn_seed),
+        "reservoir_level": EchoStateClassifier(readout="level", random_state=esn_seed),
         "sd": StdDevClassifier(),
         "metrology": MetrologyClassifier(),
     }
@@ -92,9 +96,12 @@ def compare(train: list, test: list, *, window_s: float = 2.0, dropout: float = 
     k = floor.channels.index("foot_force")
     a, b = int(0.4 * floor.n_samples), min(floor.n_samples, int(0.4 * floor.n_samples + 3 * window))
     sig[a:b, k] = np.nan
-    Xg, yg = floor.replace(signals=sig).select(["foot_force"]).windows(window)
+    gap = floor.replace(signals=sig).select(["foot_force"])
+    Xg, yg = gap.windows(window)
     in_gap = np.isnan(Xg).any(axis=(1, 2))
-    pred_gap = np.asarray(models["reservoir"].predict(Xg)).astype(str)
+    # one network runs through the whole stream, as on the robot (seed A Fig. 4)
+    pred_gap, _ = models["reservoir"].classify_stream(gap.signals, window)
+    pred_gap = np.asarray(pred_gap).astype(str)
     truth = str(floor.labels[0])
     out["missing_feedback"] = {
         "terrain": truth, "gap_s": (b - a) / fs, "windows_in_gap": int(in_gap.sum()),

@@ -305,3 +305,14 @@ def test_calibration_rejects_bad_arguments():
         run(seed=-1)
     with pytest.raises(ValueError, match="seconds"):
         run(seconds=1.0)
+
+
+def test_progress_callback_reports_and_changes_nothing():
+    from terrainest.physics import HexapodLeg, WhiskerRig
+
+    for rig, terrain in ((WhiskerRig(), "brick"), (HexapodLeg(), "sand")):
+        calls = []
+        a = rig.simulate(terrain, duration=3.0, random_state=2)
+        b = rig.simulate(terrain, duration=3.0, random_state=2, progress=calls.append)
+        assert a == b
+        assert 50 <= len(calls) <= 101 and calls == sorted(calls) and 0.95 <= calls[-1] <= 1.0

@@ -79,3 +79,54 @@ def test_console_script_installed():
     out = subprocess.run([exe, "terrains", "--json"], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert "foam_d" in json.loads(out.stdout)
+
+
+def test_simulate_whisker_and_leg(tmp_path, capsys):
+    from terrainest import load_recording
+
+    out = tmp_path / "w.npz"
+    assert main(["simulate", "--rig", "whisker", "--terrain", "brick", "--seconds", "3",
+                 "--speed", "0.3", "--seed", "4", "--out", str(out), "--plot", str(tmp_path / "w.png"),
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    rec = load_recording(out)
+    assert rec.channels == ("hall_bottom", "hall_middle", "hall_top") and rec.n_samples == 300
+    assert rec.meta["speed"] == 0.3 and summary["terrains"] == ["brick"]
+    assert (tmp_path / "w.png").stat().st_size > 1000
+    assert main(["simulate", "--rig", "leg", "--terrain", "foam_b", "--seconds", "3",
+                 "--out", str(tmp_path / "l.npz")]) == 0
+    assert "foot_force" in load_recording(tmp_path / "l.npz").channels
+
+
+def test_simulate_course_file_and_errors(tmp_path, capsys):
+    from terrainest import load_recording
+
+    course = tmp_path / "c.json"
+    course.write_text(json.dumps({"segments": [{"terrain": "floor", "duration": 2},
+                                               {"terrain": "sand", "duration": 2}]}))
+    assert main(["simulate", "--rig", "whisker", "--course", str(course), "--out",
+                 str(tmp_path / "c.npz")]) == 0
+    rec = load_recording(tmp_path / "c.npz")
+    assert set(rec.labels) == {"floor", "sand"}
+    capsys.readouterr()
+    for argv, msg in [
+        (["--terrain", "mud", "--seconds", "2"], "unknown terrain"),
+        (["--terrain", "floor"], "--seconds is required"),
+        (["--terrain", "floor", "--course", str(course), "--seconds", "2"], "exactly one"),
+        (["--terrain", "floor", "--seconds", "-1"], "duration"),
+        (["--terrain", "floor", "--seconds", "2", "--speed", "0"], "speed"),
+    ]:
+        code = main(["simulate", "--rig", "whisker", "--out", str(tmp_path / "x.npz"), *argv])
+        assert code == 2
+        assert msg in capsys.readouterr().err
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_dataset_command(tmp_path, capsys):
+    out = tmp_path / "ds"
+    assert main(["dataset", "--rig", "leg", "--terrains", "floor,sand", "--seconds", "2",
+                 "--seeds", "0-1", "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["files"] == 4 and (out / "manifest.json").exists()
+    assert main(["dataset", "--rig", "leg", "--speeds", "0.2", "--seconds", "2", "--out",
+                 str(tmp_path / "x")]) == 2
