@@ -8,7 +8,8 @@ seed's single output neuron, ``readout="level"``, is reported too as ``reservoir
 the standard-deviation technique (`StdDevClassifier`) and the metrology technique
 (`MetrologyClassifier`). Reported: the confusion matrices in the
 layout of seed A Table 2 (rows: actual, columns: Floor, Foam C, Sand, Foam B, Foam A, Foam D,
-unknown; percent), per-terrain accuracy (seed A Fig. 7), and two missing-feedback experiments:
+unknown; percent), on windows of 3 s (about three tetrapod gait cycles; seed A does not state
+its window), per-terrain accuracy (seed A Fig. 7), and two missing-feedback experiments:
 ``inject_faults(dropout=0.1)`` on the test data (the issue's criterion: at most 10 points
 lost), and seed A Fig. 4 (the feedback removed for a stretch in the middle of a floor
 recording; the network keeps classifying).
@@ -50,9 +51,13 @@ def _panel(recs: list, window: int) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(Xs), np.concatenate(ys)
 
 
-def compare(train: list, test: list, *, window_s: float = 2.0, dropout: float = 0.1,
-            random_state: Any = 0) -> dict[str, Any]:
+def compare(train: list, test: list, *, window_s: float = 3.0, dropout: float = 0.1,
+            n_reservoirs: int = 5, random_state: Any = 0) -> dict[str, Any]:
     """Seed A's three techniques on given leg recordings (one terrain per recording).
+
+    The reservoir network's result depends on its random reservoir, so `n_reservoirs`
+    networks with independent reservoirs are trained and their results averaged (per-terrain
+    spread in ``per_terrain_std``).
 
     Returns the confusion matrices (Table 2 layout), per-terrain accuracies (Fig. 7), the cost
     of ``inject_faults(dropout=dropout)`` and the missing-feedback stretch (Fig. 4).
@@ -68,28 +73,39 @@ def compare(train: list, test: list, *, window_s: float = 2.0, dropout: float = 
     window = int(round(window_s * fs))
     Xtr, ytr = _panel(train, window)
     Xte, yte = _panel(test, window)
-    esn_seed = int(rng.integers(2**31))
+    if not (isinstance(n_reservoirs, int) and n_reservoirs >= 1):
+        raise ValueError(f"n_reservoirs must be a positive integer, got {n_reservoirs!r}")
+    esn_seeds = [int(v) for v in rng.integers(2**31, size=n_reservoirs)]
     models = {
-        "reservoir": EchoStateClassifier(readout="onehot", random_state=esn_seed),
-        "reservoir_level": EchoStateClassifier(readout="level", random_state=esn_seed),
-        "sd": StdDevClassifier(),
-        "metrology": MetrologyClassifier(),
+        "reservoir": [EchoStateClassifier(readout="onehot", random_state=k) for k in esn_seeds],
+        "reservoir_level": [EchoStateClassifier(readout="level", random_state=k) for k in esn_seeds],
+        "sd": [StdDevClassifier()],
+        "metrology": [MetrologyClassifier()],
     }
     cols = terrains + ("unknown",)
     out: dict[str, Any] = {"terrains": list(terrains), "columns": list(cols)}
     faulty = [inject_faults(r, dropout=dropout, random_state=int(rng.integers(2**31))) for r in test]
     Xf, yf = _panel(faulty, window)
-    for name, model in models.items():
-        model.fit(Xtr, ytr)
-        pred = np.asarray(model.predict(Xte)).astype(str)
-        per = {t: float(np.mean(pred[yte == t] == t)) for t in terrains}
-        res = {"confusion_percent": confusion_percent(yte, pred, terrains, cols),
-               "per_terrain_accuracy": per, "mean_accuracy": float(np.mean(list(per.values()))),
-               "unknown_rate": float(np.mean(pred == "unknown"))}
-        pf = np.asarray(model.predict(Xf)).astype(str)
-        res["dropout_mean_accuracy"] = float(np.mean([np.mean(pf[yf == t] == t) for t in terrains]))
+    for name, group in models.items():
+        conf, per, unk, drop = [], [], [], []
+        for model in group:
+            model.fit(Xtr, ytr)
+            pred = np.asarray(model.predict(Xte)).astype(str)
+            conf.append(confusion_percent(yte, pred, terrains, cols))
+            per.append([float(np.mean(pred[yte == t] == t)) for t in terrains])
+            unk.append(float(np.mean(pred == "unknown")))
+            pf = np.asarray(model.predict(Xf)).astype(str)
+            drop.append(float(np.mean([np.mean(pf[yf == t] == t) for t in terrains])))
+        per_mean = np.mean(per, axis=0)
+        res = {"confusion_percent": np.round(np.mean(conf, axis=0), 1).tolist(),
+               "per_terrain_accuracy": dict(zip(terrains, per_mean.tolist())),
+               "per_terrain_std": dict(zip(terrains, np.std(per, axis=0).tolist())),
+               "mean_accuracy": float(per_mean.mean()),
+               "unknown_rate": float(np.mean(unk)), "models": len(group)}
+        res["dropout_mean_accuracy"] = float(np.mean(drop))
         res["dropout_cost_points"] = 100.0 * (res["mean_accuracy"] - res["dropout_mean_accuracy"])
         out[name] = res
+    models = {k: v[0] for k, v in models.items()}
     # Seed A Fig. 4: feedback removed for a stretch of a floor recording.
     floor = next((r for r in test if r.labels[0] == "floor"), test[0])
     sig = floor.signals.copy()
@@ -113,7 +129,7 @@ def compare(train: list, test: list, *, window_s: float = 2.0, dropout: float = 
 
 
 def run(*, seed: int = 0, quick: bool = False, train_seconds: float | None = None,
-        test_seconds: float | None = None, window_s: float = 2.0, dropout: float = 0.1,
+        test_seconds: float | None = None, window_s: float = 3.0, dropout: float = 0.1,
         progress: bool = False) -> dict[str, Any]:
     """Seed A's comparison on simulated data (training and test seeds differ)."""
     from terrainest.evaluation.common import training_recordings
