@@ -43,6 +43,12 @@ ALLOWED_CLASSES: frozenset[str] = frozenset({
 
 _MARK = "__tn__"
 
+#: Attributes that hold functions (not data) in allowed foreign classes: dropped on save and
+#: set back to the same well-known function on load.
+_FUNCTION_ATTRS: dict[str, dict[str, Any]] = {
+    "filterpy.kalman.kalman_filter:KalmanFilter": {"inv": np.linalg.inv},
+}
+
 
 def _class_key(cls: type) -> str:
     return f"{cls.__module__}:{cls.__qualname__}"
@@ -66,7 +72,8 @@ class _Encoder:
         if a.dtype.kind not in "biufcUS":
             raise TypeError(f"cannot save an array of dtype {a.dtype}")
         key = f"a{len(self.arrays)}"
-        self.arrays[key] = np.ascontiguousarray(a)
+        # keep the memory layout: BLAS results can depend on it in the last bit
+        self.arrays[key] = a if (a.flags.c_contiguous or a.flags.f_contiguous) else np.ascontiguousarray(a)
         return {_MARK: "array", "key": key}
 
     def encode(self, obj: Any, where: str) -> Any:
@@ -113,7 +120,7 @@ class _Encoder:
         if hasattr(obj, "__getstate_arrays__"):
             state = obj.__getstate_arrays__()
         elif hasattr(obj, "__dict__"):
-            state = dict(vars(obj))
+            state = {k: v for k, v in vars(obj).items() if k not in _FUNCTION_ATTRS.get(key, {})}
         else:
             raise TypeError(f"cannot save {where}: {key} has no attribute dictionary")
         return {_MARK: "object", "class": key,
@@ -134,7 +141,7 @@ class _Decoder:
             return {k: self.decode(v) for k, v in node.items()}
         if kind == "array":
             try:
-                return self.arrays[node["key"]].copy()
+                return np.array(self.arrays[node["key"]], copy=True, order="K")
             except KeyError:
                 raise ValueError(f"model file lacks array {node.get('key')!r}") from None
         if kind == "objarray":
@@ -170,6 +177,7 @@ class _Decoder:
                 return cls(**{k: self.decode(v) for k, v in node["fields"].items()})
             obj = cls.__new__(cls)
             state = {k: self.decode(v) for k, v in node["state"].items()}
+            state.update(_FUNCTION_ATTRS.get(node["class"], {}))
             if hasattr(cls, "__setstate_arrays__"):
                 obj.__setstate_arrays__(state)
             else:
