@@ -279,6 +279,7 @@ PROTOCOLS = {
     "seed-b": "terrainest.evaluation.seed_b",
     "whisker-calibration": "terrainest.evaluation.whisker_calibration",
     "leg-calibration": "terrainest.evaluation.leg_calibration",
+    "model": "terrainest.evaluation.model_eval",
 }
 
 
@@ -289,8 +290,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         raise ValueError(f"unknown protocol {args.protocol!r}; choose one of {sorted(PROTOCOLS)}")
     module = importlib.import_module(PROTOCOLS[args.protocol])
     kwargs: dict[str, Any] = {"seed": args.seed}
-    if args.data is not None:
-        kwargs["data"] = args.data
+    if args.data:
+        kwargs["data"] = args.data if args.protocol == "model" else args.data[0]
+        if len(args.data) > 1 and args.protocol != "model":
+            raise ValueError(f"protocol {args.protocol!r} reads one --data folder")
+    if args.model is not None:
+        kwargs["model"] = args.model
+    elif args.protocol == "model":
+        raise ValueError("--protocol model needs --model FILE (from `terrainest train`) and --data DIR")
     if args.quick:
         kwargs["quick"] = True
     import inspect
@@ -329,6 +336,44 @@ def _format_result(result: Any, indent: int = 0) -> str:
     else:
         lines.append(f"{pad}{result}")
     return "\n".join(lines)
+
+
+# -- train ------------------------------------------------------------------------------------
+def _cmd_train(args: argparse.Namespace) -> int:
+    import time
+
+    from terrainest.datasets import load_dataset
+    from terrainest.estimator import TerrainEstimator
+    from terrainest.persistence import save_model
+
+    recordings: dict[str, list] = {}
+    for folder in args.data:
+        manifest = Path(folder) / "manifest.json"
+        if not manifest.exists():
+            raise ValueError(f"{folder} is not a dataset folder (no manifest.json); make one with "
+                             "`terrainest dataset`")
+        rig = json.loads(manifest.read_text())["config"]["rig"]
+        data = load_dataset(folder)
+        recordings.setdefault(rig, []).extend(r for recs in data.values() for r in recs)
+    from terrainest.estimator import _default_sensors
+
+    sensors = {s: m for s, m in _default_sensors().items() if s in recordings}
+    exclude = set(args.exclude.split(",")) if args.exclude else set()
+    if exclude:
+        recordings = {s: [r for r in recs if str(r.labels[0]) not in exclude]
+                      for s, recs in recordings.items()}
+    t0 = time.perf_counter()
+    est = TerrainEstimator(sensors=sensors, window=args.window, random_state=args.seed)
+    est.fit(recordings)
+    path = save_model(est, args.out)
+    summary = {"model": str(path), "sensors": list(est.sensor_names_), "classes": list(est.classes_),
+               "fusion_weights": est.fusion_weights_, "fit_s": time.perf_counter() - t0}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"trained on {', '.join(est.classes_)} with sensors {', '.join(est.sensor_names_)} "
+              f"in {summary['fit_s']:.1f} s; wrote {path}")
+    return 0
 
 
 # -- demo -------------------------------------------------------------------------------------
@@ -419,11 +464,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_dataset)
 
+    p = sub.add_parser("train", help="fit a TerrainEstimator on dataset folders and save it",
+                       description="Fit a TerrainEstimator (leg: reservoir network, whisker: "
+                                   "eigen-features) on dataset folders from `terrainest dataset` "
+                                   "and write it as a model file (.npz + JSON, no pickle).")
+    p.add_argument("--data", action="append", required=True, help="dataset folder (repeatable, one per rig)")
+    p.add_argument("--out", required=True, help="model file to write (.npz)")
+    p.add_argument("--window", type=float, default=1.5, help="window length in s (default 1.5)")
+    p.add_argument("--exclude", help="comma-separated terrains to leave out (to test novelty)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_train)
+
     p = sub.add_parser("evaluate", help="run an evaluation protocol",
                        description="Run an evaluation protocol; every protocol reruns with one "
                                    "command and a seed.")
     p.add_argument("--protocol", required=True, choices=sorted(PROTOCOLS))
-    p.add_argument("--data", help="data folder the protocol reads (e.g. BorealTC)")
+    p.add_argument("--data", action="append", help="data folder the protocol reads (BorealTC; "
+                                                   "dataset folders for --protocol model; repeatable)")
+    p.add_argument("--model", help="a model file from `terrainest train` (--protocol model)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quick", action="store_true", help="a smaller, faster version")
     p.add_argument("--out", help="also write the JSON result to this file")

@@ -130,3 +130,24 @@ def test_dataset_command(tmp_path, capsys):
     assert summary["files"] == 4 and (out / "manifest.json").exists()
     assert main(["dataset", "--rig", "leg", "--speeds", "0.2", "--seconds", "2", "--out",
                  str(tmp_path / "x")]) == 2
+
+
+def test_train_and_evaluate_a_model(tmp_path, capsys):
+    for rig in ("leg", "whisker"):
+        assert main(["dataset", "--rig", rig, "--terrains", "floor,sand,foam_a", "--seconds", "12",
+                     "--out", str(tmp_path / rig), "--json"]) == 0
+    capsys.readouterr()
+    model = tmp_path / "m.npz"
+    assert main(["train", "--data", str(tmp_path / "leg"), "--data", str(tmp_path / "whisker"),
+                 "--out", str(model), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["classes"] == ["floor", "foam_a", "sand"] and summary["sensors"] == ["leg", "whisker"]
+    assert main(["evaluate", "--protocol", "model", "--model", str(model), "--data", str(tmp_path / "leg"),
+                 "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert set(result["sensors"]["leg"]) == {"floor", "sand", "foam_a"}
+    assert 0.0 <= result["leg_mean_accuracy"] <= 1.0
+    assert main(["evaluate", "--protocol", "model", "--data", str(tmp_path / "leg")]) == 2
+    assert "needs --model" in capsys.readouterr().err
+    assert main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "x.npz")]) == 2
+    assert "not a dataset folder" in capsys.readouterr().err
