@@ -42,6 +42,7 @@ __all__ = ["TerrainEstimator", "BeliefTrace", "PROPERTY_NAMES", "catalogue_prope
 
 NEW = "new"
 LEAD_IN = 1.0  # s of signal before a window that the disturbance observer sees first
+NOVELTY_MIN_RELIABILITY = 0.95  # windows less reliable than this give no novelty evidence
 PROPERTY_NAMES = ("log10_stiffness", "damping", "roughness_rms")
 _PROPERTY_FLOOR_STD = np.array([0.1, 0.05, 0.0002])
 
@@ -478,12 +479,16 @@ class TerrainEstimator:
             if not self.new_terrain:
                 ll = ll[:, :-1]
             missing = np.isnan(ll).all(axis=1)
-            ll = floor_loglik(np.where(np.isnan(ll), 0.0, ll), self.floor)
-            ll[missing] = np.nan
             if observed is not None and s in observed:
                 rel = np.minimum(rel, observed[s])
             elif extended is not None and s in extended:
                 rel = np.minimum(rel, self._observed_reliability(s, extended[s], X.shape[2]))
+            ll = np.where(np.isnan(ll), 0.0, ll)
+            if self.new_terrain:
+                # a bumped or partly lost window looks unusual: it says nothing about novelty
+                ll[rel < NOVELTY_MIN_RELIABILITY, -1] = 0.0
+            ll = floor_loglik(ll, self.floor)
+            ll[missing] = np.nan
             w = np.clip(self.fusion_weights_.get(s, 1.0) * rel, 0.0, 1.0)
             w[missing] = 0.0
             total += np.where(missing[:, None], 0.0, ll * w[:, None])

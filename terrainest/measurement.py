@@ -24,14 +24,15 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from scipy import stats
 from sklearn.base import clone
-from sklearn.covariance import LedoitWolf
 from sklearn.linear_model import LogisticRegression
 from sklearn.preprocessing import StandardScaler
 
 from terrainest._rng import as_generator
 from terrainest.filters.likelihood import posterior_to_loglik
 from terrainest.models._validation import check_labels, check_panel
+from terrainest.models.novelty import regularised_covariance
 from terrainest.models.spectral import spectral_features
 
 __all__ = ["FeatureNovelty", "SensorModel", "fill_gaps", "valid_fraction"]
@@ -79,8 +80,7 @@ class _Gaussians:
         for k in classes:
             Zk = Z[y == k]
             mean = Zk.mean(axis=0)
-            cov = LedoitWolf().fit(Zk).covariance_ if Zk.shape[0] > 1 else np.eye(d)
-            cov = cov + ridge * np.eye(d)
+            cov = regularised_covariance(Zk, ridge=ridge) if Zk.shape[0] > 1 else np.eye(d)
             sign, logdet = np.linalg.slogdet(cov)
             self.means.append(mean)
             self.precisions.append(np.linalg.inv(cov))
@@ -97,67 +97,118 @@ class _Gaussians:
         m2 = np.einsum("nkd,kde,nke->nk", diff, self.precisions, diff)
         return -0.5 * (m2 + self.logdets[None, :] + self.d * np.log(2 * np.pi))
 
+    def sq_distances(self, Z: np.ndarray) -> np.ndarray:
+        """Squared Mahalanobis distance of every row to every class, shape (n, K)."""
+        diff = Z[:, None, :] - self.means[None, :, :]
+        return np.einsum("nkd,kde,nke->nk", diff, self.precisions, diff)
+
     def score(self, Z: np.ndarray) -> np.ndarray:
-        """Negative log mixture density (nats): large where no known class explains the window."""
-        return -_logsumexp(self.log_densities(Z) + self.log_prior[None, :], axis=1)
+        """Half the squared Mahalanobis distance to the nearest class (nats on the Gaussian
+        scale): large where no known class explains the window. Unlike the mixture density it
+        does not favour classes with tight covariances."""
+        return 0.5 * self.sq_distances(Z).min(axis=1)
 
 
 class FeatureNovelty:
-    """Calibrated "new terrain" evidence from a density model of window features.
+    """Absolute-scale "new terrain" evidence from a density model of window features.
+
+    The known terrains are Gaussians in the standardised feature space (per-class means,
+    covariances with shrunk correlations and a ridge). A window's score is half its squared
+    Mahalanobis distance to the nearest class. On known terrain the score follows a gamma law
+    (a scaled chi-square for Gaussian classes), fitted to held-out scores: each half of the
+    training windows scored by a model fitted on the other half, so the spread of real known
+    windows is seen rather than the optimistic in-sample one. A never-seen terrain either looks
+    like a known one to this sensor (probability `look_alike`: its score then follows the same
+    law) or has a score spread evenly over ``[0, width * median known score]``. Hence
+
+    ``log p(x | new) - log p(x | known) = log(rho + (1 - rho) f_flat(s) / f_known(s))``,
+
+    which is bounded below by ``log(look_alike)``: a sensor that cannot tell a new terrain from
+    a known one does not veto the others, and one that sees a window far from every known class
+    says so with growing weight.
 
     Parameters
     ----------
+    width : float
+        Range of the never-seen terrain's scores, in medians of the known scores (> 1). Smaller
+        is bolder: at 2, a score beyond about twice the known median already favours "new".
+    look_alike : float
+        Probability that a never-seen terrain looks known to this sensor, in [0, 1).
     ridge : float
-        Added to every class covariance (in standardised units).
+        Added to every class covariance (standardised units).
     random_state : int, Generator or None
-        For the random halves of the in-class calibration scores.
+        For the random halves.
 
     Attributes
     ----------
-    calibration_ : (float, float)
-        Slope and intercept of ``log-odds(new) = a * score + b``.
+    score_shape_, score_scale_ : float
+        The gamma law of known scores.
+    new_log_density_ : float
+        ``log f_flat``.
     """
 
-    def __init__(self, *, ridge: float = 1e-3, random_state: Any = None) -> None:
+    def __init__(self, *, width: float = 2.0, look_alike: float = 0.5, ridge: float = 1e-3,
+                 random_state: Any = None) -> None:
+        self.width = width
+        self.look_alike = look_alike
         self.ridge = ridge
         self.random_state = random_state
 
     def fit(self, F: np.ndarray, y: np.ndarray) -> "FeatureNovelty":
-        """Fit on features `F` (n, n_features) with labels `y` (n,); needs >= 3 classes."""
+        """Fit on features `F` (n, n_features) with labels `y` (n,); NaN rows are ignored."""
+        if not (np.isfinite(self.width) and self.width > 1.0):
+            raise ValueError(f"width must be a number > 1, got {self.width!r}")
+        if not (0.0 <= self.look_alike < 1.0):
+            raise ValueError(f"look_alike must be in [0, 1), got {self.look_alike!r}")
         rng = as_generator(self.random_state)
         F = np.asarray(F, dtype=float)
+        ok = np.isfinite(F).all(axis=1)
+        F, y = F[ok], np.asarray(y)[ok]
         self.classes_ = np.unique(y)
-        if self.classes_.size < 3:
-            raise ValueError("novelty calibration needs at least three known terrains "
-                             "(each is held out in turn)")
+        if self.classes_.size < 2:
+            raise ValueError("the novelty model needs windows of at least two known terrains")
         self.scaler_ = StandardScaler().fit(F)
         Z = self.scaler_.transform(F)
         self.gaussians_ = _Gaussians(Z, y, self.classes_, self.ridge)
-        known, novel = [], []
         halves = rng.random(len(y)) < 0.5
+        held_out = []
         for part in (halves, ~halves):
-            if len(np.unique(y[~part])) == self.classes_.size:
-                g = _Gaussians(Z[~part], y[~part], self.classes_, self.ridge)
-                known.append(g.score(Z[part]))
-        for k in self.classes_:
-            others = y != k
-            g = _Gaussians(Z[others], y[others], self.classes_[self.classes_ != k], self.ridge)
-            novel.append(g.score(Z[~others]))
-        s = np.concatenate(known + novel)
-        target = np.concatenate([np.zeros(sum(len(a) for a in known)), np.ones(sum(len(a) for a in novel))])
-        scale = float(np.std(s)) or 1.0
-        lr = LogisticRegression(class_weight="balanced", C=1.0).fit((s / scale)[:, None], target)
-        self.calibration_ = (float(lr.coef_[0, 0] / scale), float(lr.intercept_[0]))
+            train = ~part
+            if all(np.sum(y[train] == k) >= 2 for k in self.classes_) and part.any():
+                g = _Gaussians(Z[train], y[train], self.classes_, self.ridge)
+                held_out.append(g.score(Z[part]))
+        scores = np.concatenate(held_out) if held_out else self.gaussians_.score(Z)
+        scores = scores[np.isfinite(scores)]
+        # the score's distribution on known terrain: a gamma law (a scaled chi-square for
+        # Gaussian classes), fitted to the held-out scores
+        shape, _, scale = stats.gamma.fit(np.maximum(scores, 1e-9), floc=0.0)
+        self.score_shape_, self.score_scale_ = float(shape), float(scale)
+        # the never-seen terrain: scores spread evenly up to `width` times the known median
+        self.new_log_density_ = -float(np.log(self.width * np.median(scores)))
         return self
 
     def score(self, F: np.ndarray) -> np.ndarray:
-        """Negative log density of the known-terrain mixture, shape (n,)."""
-        return self.gaussians_.score(self.scaler_.transform(F))
+        """Negative log density of the known-terrain mixture, shape (n,); NaN for NaN rows."""
+        F = np.asarray(F, dtype=float)
+        out = np.full(F.shape[0], np.nan)
+        ok = np.isfinite(F).all(axis=1)
+        if ok.any():
+            out[ok] = self.gaussians_.score(self.scaler_.transform(F[ok]))
+        return out
 
     def log_ratio(self, F: np.ndarray) -> np.ndarray:
-        """``log p(F | new) - log p(F | known)`` (nats), shape (n,): positive means "new"."""
-        a, b = self.calibration_
-        return a * self.score(F) + b
+        """``log p(F | new) - log p(F | known)`` (nats), shape (n,): positive means "new".
+
+        Computed on the score: ``log f_new(s) - log f_known(s)`` with `f_known` the fitted gamma
+        density of known windows' scores and `f_new` flat."""
+        s = self.score(F)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            known = stats.gamma.logpdf(np.maximum(s, 1e-9), self.score_shape_, scale=self.score_scale_)
+            flat = self.new_log_density_ - known
+            # a new terrain may look like a known one to this sensor (probability `look_alike`)
+            rho = self.look_alike
+            ratio = np.logaddexp(np.log(rho), np.log1p(-rho) + flat) if rho > 0 else flat
+        return np.where(np.isfinite(s), ratio, np.nan)
 
 
 class SensorModel:
@@ -168,8 +219,9 @@ class SensorModel:
     classifier : estimator
         Unfitted; cloned in `fit`. Needs ``fit(X, y)``, ``predict_proba(X)`` and ``classes_``.
     novelty : bool
-        Fit a `FeatureNovelty` (needs >= 3 classes). Its features are ``classifier.transform``
-        when the classifier has one (e.g. eigen-features), else `spectral_features`.
+        Fit a `FeatureNovelty`. Its features are the classifier's
+        ``novelty_features`` (eigen-features with log eigenvalues), else its ``transform``, else
+        `spectral_features`.
     min_valid : float
         Windows with a smaller fraction of valid samples are treated as missing.
     novelty_min_valid : float
@@ -186,6 +238,8 @@ class SensorModel:
         self.random_state = random_state
 
     def _features(self, X: np.ndarray) -> np.ndarray:
+        if hasattr(self.classifier_, "novelty_features"):
+            return np.asarray(self.classifier_.novelty_features(X), dtype=float)
         if hasattr(self.classifier_, "transform"):
             F = np.asarray(self.classifier_.transform(X), dtype=float)
             if F.ndim == 2 and F.shape[0] == X.shape[0]:
@@ -209,7 +263,7 @@ class SensorModel:
         self.length_ = X.shape[2]
         self.class_prior_ = np.array([np.mean(y == k) for k in self.classes_])
         self.novelty_ = None
-        if self.novelty and self.classes_.size >= 3:
+        if self.novelty and self.classes_.size >= 2:
             self.novelty_ = FeatureNovelty(random_state=rng.spawn(1)[0]).fit(self._features(X), y)
         return self
 
@@ -246,5 +300,6 @@ class SensorModel:
                 nov = rel >= self.novelty_min_valid
                 out[ok, -1] = 0.0
                 if nov.any():
-                    out[nov, -1] = self.novelty_.log_ratio(self._features(fill_gaps(X[nov])))
+                    ratio = self.novelty_.log_ratio(self._features(fill_gaps(X[nov])))
+                    out[nov, -1] = np.where(np.isfinite(ratio), ratio, 0.0)
         return out, rel

@@ -358,6 +358,15 @@ class EigenFeatureClassifier(ClassifierMixin, BaseEstimator):
     def _proba_standardised(self, Z: np.ndarray) -> np.ndarray:
         return _softmax(Z @ self.coef_.T + self.intercept_)
 
+    def novelty_features(self, X: Any) -> np.ndarray:
+        """Eigen-features with log eigenvalues, shape (n_windows, n_features), for density models.
+
+        Raw eigenvalues are heavy-tailed, which breaks a Gaussian model of the features; their
+        logarithm is close to Gaussian (see `NoveltyDetector`). NaN rows mark unusable windows.
+        """
+        X = check_panel(X, n_channels=self.n_channels_, allow_nan=True)
+        return _panel_features(X, self.ddof, EIGENVALUE_FLOOR)
+
     def predict_proba(self, X: Any) -> np.ndarray:
         """Class probabilities, shape (n_windows, n_classes), columns in `classes_` order.
 
