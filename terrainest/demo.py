@@ -141,7 +141,8 @@ def run_demo(out: "str | Path" = "terrainest-demo", *, quick: bool = False, seed
                              traces[("20% dropout + bumps", "fused")].hypotheses,
                              out / "belief_faults.png", truth=traces[("20% dropout + bumps", "fused")].truth,
                              faults=faults,
-                             title=f"fused belief, 20% dropout + bumps ({novel} never seen)")
+                             title=f"fused belief, 20% dropout + bumps ({novel} never seen; top strip: "
+                                   "true terrain, hatched: sensor loss, red marks: bumps)")
     plot_belief(traces[("clean", "fused")].t, traces[("clean", "fused")].probs,
                 traces[("clean", "fused")].hypotheses, out / "belief_clean.png",
                 truth=traces[("clean", "fused")].truth, title="fused belief, clean sensors")

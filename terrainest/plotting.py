@@ -131,14 +131,18 @@ def plot_belief(t: Any, probs: Any, hypotheses: Sequence[str], path: "str | os.P
         for a, b, name in _label_spans(truth):
             ax.axvspan(t[a], t[min(b, t.size - 1)], ymin=1.0 / 1.12 + 0.01, ymax=1.0,
                        color=colours.get(name, "grey"), lw=0)
+    bumps = []
     for f in faults or []:
         if f.get("kind") == "dropout":
             ax.axvspan(f["start"], f["stop"], color="white", alpha=0.45, hatch="//", lw=0)
         elif f.get("kind") == "bump":
-            ax.axvline(f["start"], color="red", lw=0.8, alpha=0.8)
+            bumps.append(f["start"])
+    if bumps:
+        ax.scatter(bumps, np.full(len(bumps), 1.0 + 0.06 / 1.12 * 1.12 * 0.5), marker="v", s=14,
+                   color="red", zorder=5, clip_on=False, label="bump")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("P(terrain)")
-    ax.set_title(title or "belief over time (top strip: true terrain; hatched: sensor loss; red: bumps)",
+    ax.set_title(title or "belief over time (top strip: true terrain; hatched: sensor loss; red marks: bumps)",
                  fontsize=9)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     fig.tight_layout()

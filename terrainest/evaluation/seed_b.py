@@ -11,6 +11,7 @@ the dictionary keys.
 function                  seed B
 ========================  ===========================================================
 `detection_rates`         Table I / Fig. 4: new-terrain detection against M_disc
+`m_disc_scale_study`      Table I: which reading of eq. 6 gives M_disc its 17-29 scale
 `property_estimates`      Fig. 5 / 10: nearest two terrains and weights (eqs. 8-9)
 `confusion_matrices`      Fig. 8: ten random 70/30 trials, semi-supervised and supervised
 `accuracy_vs_length`      Fig. 9: accuracy against the segment (window) length
@@ -35,13 +36,16 @@ import numpy as np
 from scipy.signal import lfilter
 
 from terrainest._rng import as_generator
-from terrainest.models.eigen import EigenFeatureClassifier
+from terrainest.models.eigen import EIGENVALUE_FLOOR, EigenFeatureClassifier, _panel_features
 from terrainest.models.novelty import (
+    TRUST_FACTOR,
     NoveltyDetector,
     class_gaussians,
     m_disc_for_acceptance,
     mahalanobis_to_classes,
     novelty_decision,
+    novelty_score,
+    regularised_covariance,
 )
 from terrainest.models.properties import (
     estimate_physical_properties,
@@ -56,6 +60,7 @@ __all__ = [
     "panel",
     "synthetic_whisker_recordings",
     "detection_rates",
+    "m_disc_scale_study",
     "property_estimates",
     "confusion_matrices",
     "accuracy_vs_length",
@@ -189,37 +194,178 @@ def _known(recordings: Recordings, unknown: str | Sequence[str]) -> list[str]:
 def detection_rates(train: Recordings, test: Recordings, *,
                     held_out: Sequence[str] = ("cobblestone", "brick", "carpet", "floor"),
                     m_disc: Sequence[float] = M_DISC_GRID, p_disc: float = 0.7, length: int = 150,
+                    distance: str = "squared", trust_factor: float = TRUST_FACTOR,
                     random_state: Any = 0) -> dict[str, Any]:
     """New-terrain detection rate against M_disc, each terrain of `held_out` unknown in turn.
+
+    For every M_disc of the grid the detector's decision (`novelty_decision`) is evaluated
+    under three rules: ``rule="seed"`` with the trust bound ``m_trust = trust_factor * M_disc``
+    (the library default, top-level keys), seed B's literal section V-A (``m_trust = inf``,
+    ``literal_seed_rule``) and eq. 7 alone (``distance_rule``).
+
+    Parameters
+    ----------
+    distance : {"squared", "mahalanobis"}
+        Scale of M_disc (`NoveltyDetector`).
+    trust_factor : float
+        ``m_trust / m_disc`` of the seed rule (>= 1).
 
     Returns
     -------
     dict
         ``m_disc`` (list), ``held_out`` -> terrain -> ``new_detected`` (fraction of its test
-        windows detected as new, per M_disc) and ``known_accepted`` (fraction of the known
-        terrains' test windows accepted as known), ``mean_new_detected`` (per M_disc).
+        windows detected as new, per M_disc), ``known_accepted`` (fraction of the known
+        terrains' test windows accepted as known) and ``known_flagged`` (1 - accepted), the same
+        under ``literal_seed_rule`` and ``distance_rule``; ``mean_new_detected`` (per M_disc).
     """
     grid = [float(m) for m in m_disc]
-    out: dict[str, Any] = {"m_disc": grid, "p_disc": float(p_disc), "held_out": {}}
+    if not float(trust_factor) >= 1.0:
+        raise ValueError(f"trust_factor must be >= 1 (m_trust >= m_disc), got {trust_factor!r}")
+    out: dict[str, Any] = {"m_disc": grid, "p_disc": float(p_disc), "distance": distance,
+                           "trust_factor": float(trust_factor), "held_out": {}}
+    rules = (("seed", float(trust_factor)), ("literal", math.inf), ("distance", math.inf))
     for h in held_out:
         known = _known(train, h)
         X, y = panel(train, known, length=length)
-        det = NoveltyDetector(m_disc=grid[0], p_disc=p_disc, random_state=random_state).fit(X, y)
+        det = NoveltyDetector(m_disc=grid[0], p_disc=p_disc, distance=distance,
+                              random_state=random_state).fit(X, y)
         Xk, _ = panel(test, [t for t in known if t in test], length=length)
         Xn, _ = panel(test, [h], length=length)
-        res: dict[str, Any] = {"new_detected": [], "known_accepted": [],
-                               "distance_rule": {"new_detected": [], "known_accepted": []}}
-        for Xs, key, is_new in ((Xn, "new_detected", True), (Xk, "known_accepted", False)):
+        res: dict[str, Any] = {"new_detected": [], "known_accepted": [], "known_flagged": [],
+                               "literal_seed_rule": {"new_detected": [], "known_accepted": [],
+                                                     "known_flagged": []},
+                               "distance_rule": {"new_detected": [], "known_accepted": [],
+                                                 "known_flagged": []}}
+        dests = {"seed": res, "literal": res["literal_seed_rule"], "distance": res["distance_rule"]}
+        for Xs, is_new in ((Xn, True), (Xk, False)):
             F = det.features(Xs)
             pmax = det.readout_._proba_features(F).max(axis=1)
-            dmin = det.distances_from_features(F).min(axis=1)
+            score = novelty_score(det.distances_from_features(F).min(axis=1), distance)
             for m in grid:
-                for rule, dest in (("seed", res), ("distance", res["distance_rule"])):
-                    value = novelty_decision(pmax, dmin, m_disc=m, p_disc=float(p_disc), rule=rule)
-                    dest[key].append(float(np.mean(value < 0 if is_new else value >= 0)))
+                for name, factor in rules:
+                    rule = "distance" if name == "distance" else "seed"
+                    value = novelty_decision(pmax, score, m_disc=m, p_disc=float(p_disc), rule=rule,
+                                             m_trust=factor * m)
+                    dest = dests[name]
+                    if is_new:
+                        dest["new_detected"].append(float(np.mean(value < 0)))
+                    else:
+                        dest["known_accepted"].append(float(np.mean(value >= 0)))
+                        dest["known_flagged"].append(float(np.mean(value < 0)))
         out["held_out"][h] = res
     out["mean_new_detected"] = [float(np.mean([out["held_out"][h]["new_detected"][i] for h in held_out]))
                                 for i in range(len(grid))]
+    return out
+
+
+def _candidate_scores(F: np.ndarray, y: np.ndarray, Ft: np.ndarray, kind: str) -> np.ndarray:
+    """Nearest-class Mahalanobis distance (eq. 6) of the rows of Ft under one reading of C_D."""
+    classes = np.unique(y)
+    if kind == "library":  # standardised features, shrunk correlations + ridge, per class
+        mu, s = F.mean(axis=0), F.std(axis=0)
+        s = np.where(s > 1e-12, s, 1.0)
+        Z, Zt = (F - mu) / s, (Ft - mu) / s
+        g = class_gaussians(Z, y, classes)
+        return mahalanobis_to_classes(Zt, g).min(axis=1)
+    means = np.stack([F[y == c].mean(axis=0) for c in classes])
+    covs = [np.cov(F[y == c], rowvar=False) for c in classes]
+    if kind == "class_inverse":
+        precs = [np.linalg.inv(c) for c in covs]
+    elif kind == "class_pinv":
+        precs = [np.linalg.pinv(c, rcond=1e-10, hermitian=True) for c in covs]
+    elif kind == "pooled_within":
+        W = sum(c * (np.sum(y == k) - 1) for c, k in zip(covs, classes)) / (y.size - classes.size)
+        precs = [np.linalg.inv(W)] * classes.size
+    elif kind in ("dataset", "nearest_window"):
+        P = np.linalg.pinv(np.cov(F, rowvar=False), rcond=1e-10, hermitian=True)
+        if kind == "nearest_window":
+            best = np.full(Ft.shape[0], np.inf)
+            for i in range(0, F.shape[0], 256):
+                D = Ft[:, None, :] - F[None, i:i + 256]
+                q = np.einsum("nmi,ij,nmj->nm", D, P, D)
+                best = np.minimum(best, np.sqrt(np.maximum(q, 0.0)).min(axis=1))
+            return best
+        precs = [P] * classes.size
+    else:
+        raise ValueError(f"unknown covariance reading {kind!r}")
+    out = np.full(Ft.shape[0], np.inf)
+    for m, P in zip(means, precs):
+        D = Ft - m
+        out = np.minimum(out, np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", D, P, D), 0.0)))
+    return out
+
+
+SCALE_CANDIDATES = (
+    ("log", "library"), ("log", "class_inverse"), ("log", "pooled_within"), ("log", "dataset"),
+    ("raw", "library"), ("raw", "class_inverse"), ("raw", "class_pinv"), ("raw", "pooled_within"),
+    ("raw", "dataset"), ("raw", "nearest_window"),
+)
+"""(features, covariance) readings of eq. 6 compared by `m_disc_scale_study`."""
+
+
+def m_disc_scale_study(train: Recordings, test: Recordings, *, unknown: str = "carpet",
+                       m_disc: Sequence[float] = (17.0, 23.0, 29.0), p_disc: float = 0.7,
+                       length: int = 150, random_state: Any = 0) -> dict[str, Any]:
+    """Which reading of seed B's eq. 6 puts a sensible M_disc at 17-29 (Table I's scale)?
+
+    Every candidate computes the nearest-class distance ``d`` of each test window; eq. 7 is then
+    applied to ``d`` and to ``d^2`` at every M_disc of the grid, under seed B's literal
+    section V-A rule (``seed``: a readout probability above `p_disc` means known) and eq. 7
+    alone (``distance``). Readings (`SCALE_CANDIDATES`), each on ``"log"`` features
+    (``[R_vec, log R_val]``, the library's) and ``"raw"`` features (``[R_vec, R_val]``, seed B's
+    eq. 3):
+
+    - ``library``: standardised features, per-class covariance with shrunk correlations and a
+      ridge (`NoveltyDetector`);
+    - ``class_inverse`` / ``class_pinv``: per-class sample covariance, inverse or
+      pseudo-inverse, no regularisation;
+    - ``pooled_within``: one within-class covariance pooled over the known classes;
+    - ``dataset``: the covariance of the whole known data set (eq. 6's ``C_D`` read as the
+      covariance of the "existing data reservoir feature base");
+    - ``nearest_window``: distance to the nearest training window under the data-set
+      covariance instead of to a class mean.
+
+    The readout of the seed rule is `EigenFeatureClassifier` on the same features.
+
+    Returns
+    -------
+    dict
+        ``m_disc``, ``unknown``, ``candidates`` -> ``"{features}|{reading}|{d or d2}"`` ->
+        ``median_known``, ``median_new`` (median score of known / unknown test windows) and per
+        rule (``seed``, ``distance``) ``new_detected`` and ``known_flagged`` lists (per M_disc).
+    """
+    grid = [float(m) for m in m_disc]
+    known = _known(train, unknown)
+    X, y = panel(train, known, length=length)
+    Xk, _ = panel(test, [t for t in known if t in test], length=length)
+    Xn, _ = panel(test, [unknown], length=length)
+    Xt = np.concatenate([Xk, Xn])
+    is_new = np.arange(Xt.shape[0]) >= Xk.shape[0]
+    out: dict[str, Any] = {"m_disc": grid, "unknown": unknown, "p_disc": float(p_disc),
+                           "candidates": {}}
+    for feats in ("log", "raw"):
+        floor = EIGENVALUE_FLOOR if feats == "log" else None
+        F, Ft = _panel_features(X, 1, floor), _panel_features(Xt, 1, floor)
+        readout = EigenFeatureClassifier(log_eigenvalues=feats == "log", random_state=random_state)
+        readout.n_channels_ = X.shape[1]
+        pmax = readout._fit_features(F, y)._proba_features(Ft).max(axis=1)
+        for f_kind, reading in SCALE_CANDIDATES:
+            if f_kind != feats:
+                continue
+            d = _candidate_scores(F, y, Ft, reading)
+            for power, tag in ((1, "d"), (2, "d2")):
+                score = d**power
+                entry: dict[str, Any] = {"median_known": float(np.median(score[~is_new])),
+                                         "median_new": float(np.median(score[is_new]))}
+                for rule in ("seed", "distance"):
+                    nd, kf = [], []
+                    for m in grid:
+                        new = novelty_decision(pmax, score, m_disc=m, p_disc=float(p_disc),
+                                               rule=rule) < 0
+                        nd.append(float(np.mean(new[is_new])))
+                        kf.append(float(np.mean(new[~is_new])))
+                    entry[rule] = {"new_detected": nd, "known_flagged": kf}
+                out["candidates"][f"{feats}|{reading}|{tag}"] = entry
     return out
 
 
@@ -482,16 +628,19 @@ def run(*, seed: int = 0, quick: bool = False, duration: float | None = None,
     Parameters
     ----------
     m_disc, rule
-        Operating point of the semi-supervised experiments (Fig. 8, 9, 11, 12, section IV).
-        Table I is always computed on seed B's grid (17-29) and on a low grid (3-8) that matches
-        the chi-square scale of a 12-dimensional Mahalanobis distance (median about 3.4 for a
-        known window), under both rules; ``calibrated`` repeats Fig. 8 and section IV at
-        ``m_disc_for_acceptance(0.99)`` (5.12) with ``rule="distance"``.
+        Operating point of the semi-supervised experiments (Fig. 8, 9, 11, 12, section IV), on
+        the library's default scale (squared Mahalanobis distance, trust bound 1.25 m_disc;
+        `terrainest.models.novelty`). Table I is computed on seed B's grid (17-29) on that
+        scale (``table_1``) and, for comparison, with M_disc compared with the distance itself
+        on a grid 3-8 (``table_1_low``); ``scale_study`` is `m_disc_scale_study` (carpet held
+        out); ``calibrated`` repeats Fig. 8 and section IV at ``m_disc_for_acceptance(0.99)``
+        (26.2, the chi-square(12) 0.99 quantile) with ``rule="distance"``.
 
     Returns
     -------
     dict
-        ``table_1`` and ``table_1_low`` (`detection_rates`), ``fig_10`` (`property_estimates`),
+        ``table_1`` and ``table_1_low`` (`detection_rates`), ``scale_study``
+        (`m_disc_scale_study`), ``fig_10`` (`property_estimates`),
         ``fig_8`` (`confusion_matrices`), ``fig_9``, ``fig_11``, ``fig_12`` (with ``errors``:
         speeds whose simulation failed, and why), ``section_4``, ``calibrated`` and ``config``.
     """
@@ -530,7 +679,9 @@ def run(*, seed: int = 0, quick: bool = False, duration: float | None = None,
                    "window": 150, "speed": 0.2, "speeds": [float(s) for s in speeds],
                    "n_trials": int(n_trials), **op},
         "table_1": detection_rates(train, test),
-        "table_1_low": detection_rates(train, test, m_disc=(3.0, 4.0, 5.0, 6.0, 8.0)),
+        "table_1_low": detection_rates(train, test, m_disc=(3.0, 4.0, 5.0, 6.0, 8.0),
+                                       distance="mahalanobis"),
+        "scale_study": m_disc_scale_study(train, test),
         "fig_10": property_estimates(train, test),
         "fig_8": confusion_matrices(train, test, n_trials=n_trials, random_state=seed, **op),
         "fig_9": accuracy_vs_length(train, test, **op),

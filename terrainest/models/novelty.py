@@ -2,26 +2,53 @@
 
 Each known terrain is a Gaussian in the (standardised) eigen-feature space with its own mean
 and a regularised covariance. A window's Mahalanobis distance to class k is
-``d_k = sqrt((f - mu_k)^T Sigma_k^-1 (f - mu_k))`` (eq. 6). Seed B's rule (eq. 7): the window is
-new when ``min_k d_k > M_disc``; section V-A first trusts the logistic readout when its largest
-probability exceeds ``P_disc`` and only otherwise looks at the distance.
+``d_k = sqrt((f - mu_k)^T Sigma_k^-1 (f - mu_k))`` (eq. 6, `mahalanobis_to_classes`; what
+`NoveltyDetector.distances` returns and what eqs. 8-9 use). Eq. 7 compares the nearest class's
+*novelty score* with ``M_disc``: the window is new when the score exceeds it.
+
+Scale of M_disc (the definition used here)
+-------------------------------------------
+The score is the **squared** distance ``min_k d_k^2`` by default (``distance="squared"``);
+``distance="mahalanobis"`` compares ``min_k d_k`` itself. Reasons:
+
+- On the square-root scale seed B's M_disc = 17-29 cannot flag anything: a known window is
+  about ``sqrt(12) = 3.5`` from a 12-dimensional Gaussian class (``chi2.sf(17**2, 12)`` is
+  1e-54) and no reading of eq. 6 that the text allows puts known windows near 17.
+  `terrainest.evaluation.seed_b.m_disc_scale_study` measures the alternatives on `WhiskerRig`
+  data (carpet held out): raw eigenvalues, the unregularised or pseudo-inverse class
+  covariance (the eigenvector part lies on a 3-dimensional manifold, but test windows lie on
+  it too, so the near-null directions do not inflate distances), the covariance pooled over
+  the known classes, the covariance of the whole known data set, and the distance to the
+  nearest training window all give known windows a median distance of 0.6-2.9 and detect 0%
+  of carpet at M_disc = 17.
+- On the squared scale, 17 / 23 / 29 are the 0.85 / 0.97 / 0.996 quantiles of chi-square(12),
+  i.e. a threshold that keeps most known windows, as seed B's Table I does (84-92% of known
+  windows kept, 79-87% of carpet detected, falling with M_disc as it does here). The standard
+  tools return exactly this number under the name "Mahalanobis distance": MATLAB's ``mahal``,
+  scikit-learn's ``EmpiricalCovariance.mahalanobis`` and R's ``mahalanobis`` all give
+  ``D^2``. We therefore read the paper's M_D as computed by such a tool: eq. 6 without its
+  square root.
+
+Section V-A with a trust bound
+------------------------------
+Seed B trusts the logistic readout when its largest probability exceeds ``P_disc`` and only
+otherwise looks at the distance. A softmax readout is confident far from its training data:
+on `WhiskerRig` data it calls most carpet windows "floor" with p > 0.7, so the literal rule
+detects only about 40% of carpet at any M_disc. Here (``rule="seed"``) the readout is trusted
+above ``p_disc`` only while the window is also within a looser bound ``m_trust`` (default
+``1.25 m_disc``, same units): confident windows between ``m_disc`` and ``m_trust`` are kept
+as known, windows beyond ``m_trust`` are new whatever the readout says. ``m_trust=inf`` is the
+literal section V-A rule, ``m_trust=m_disc`` (or ``rule="distance"``) is eq. 7 alone. The
+factor 1.25 was chosen on simulation seed 0 (train and test) and checked on fresh seeds 1-3
+(`terrainest.evaluation.seed_b.m_disc_scale_study`, `detection_rates`): with carpet held out
+at M_disc = 17, factors 1 / 1.25 / 1.5 / 2 / inf detect 98 / 91 / 84 / 54 / 43% of carpet and
+flag 8.6 / 8.0 / 7.0 / 5.6 / 2.8% of known windows on seed 0; 1.25 keeps the readout's say on
+borderline known windows while staying well above 80% detection.
 
 The pure functions (`class_gaussians`, `mahalanobis`, `mahalanobis_to_classes`,
-`gaussian_log_densities`, `new_log_level`, `novelty_decision`, `m_disc_for_acceptance`) work on
-arrays; `NoveltyDetector` is a thin scikit-learn outlier detector on top.
-
-Two findings on `WhiskerRig` data (300 s per terrain for training, 150 s from other seeds for
-testing; carpet held out; reproduced by `terrainest.evaluation.seed_b.run`):
-
-- Scale of M_disc. With a properly estimated 12-dimensional Gaussian a known window lies about
-  ``sqrt(12) = 3.5`` from its class (``m_disc_for_acceptance``), so seed B's M_disc = 17-29
-  flags nothing; the seed's operating point (about 85% of carpet detected, about 10% of known
-  windows lost) is reached near M_disc = 4-5 with ``rule="distance"`` (Table I protocol:
-  98% / 82% of carpet new at M_disc = 4 / 5, 10% / 5% of known windows flagged; Fig. 8
-  protocol at M_disc = 5: 78% and 4%). The default stays the seed's 17.
-- Section V-A's shortcut. The softmax readout is confident (max probability > 0.7) on many
-  windows of the unseen terrain, so ``rule="seed"`` misses them (carpet 40% detected at
-  M_disc = 5 against 82% with ``rule="distance"``).
+`novelty_score`, `gaussian_log_densities`, `new_log_level`, `novelty_decision`,
+`m_disc_for_acceptance`) work on arrays; `NoveltyDetector` is a thin scikit-learn outlier
+detector on top.
 """
 
 from __future__ import annotations
@@ -48,12 +75,22 @@ __all__ = [
     "regularised_covariance",
     "mahalanobis",
     "mahalanobis_to_classes",
+    "novelty_score",
+    "trust_bound",
+    "disc_radius",
     "gaussian_log_densities",
     "new_log_level",
     "novelty_decision",
     "m_disc_for_acceptance",
     "NoveltyDetector",
+    "DISTANCES",
+    "TRUST_FACTOR",
 ]
+
+DISTANCES = ("squared", "mahalanobis")
+"""Scales of the novelty score compared with M_disc: ``min_k d_k^2`` or ``min_k d_k``."""
+TRUST_FACTOR = 1.25
+"""Default ``m_trust / m_disc`` (section V-A trust bound; see the module docstring)."""
 
 
 class ClassGaussians(NamedTuple):
@@ -183,38 +220,107 @@ def new_log_level(gaussians: ClassGaussians, m_disc: float) -> float:
     return float(top + np.log(np.mean(np.exp(levels - top))))
 
 
+def novelty_score(d_min: np.ndarray, distance: str = "squared") -> np.ndarray:
+    """The number eq. 7 compares with M_disc: ``d_min**2`` ("squared") or ``d_min`` ("mahalanobis").
+
+    Parameters
+    ----------
+    d_min : array_like
+        Mahalanobis distance (eq. 6) to the nearest known class.
+    distance : {"squared", "mahalanobis"}
+        Scale of the score (see the module docstring for why "squared" is the default).
+    """
+    d = np.asarray(d_min, dtype=float)
+    return d * d if _check_distance(distance) == "squared" else d
+
+
+def disc_radius(m_disc: float, distance: str = "squared") -> float:
+    """Mahalanobis radius ``d`` of the eq. 7 boundary: ``sqrt(m_disc)`` or ``m_disc``."""
+    m = float(m_disc)
+    return float(np.sqrt(m)) if _check_distance(distance) == "squared" else m
+
+
+def trust_bound(m_disc: float, m_trust: Any = None) -> float:
+    """Resolved section V-A trust bound: `m_trust`, or ``TRUST_FACTOR * m_disc`` when None.
+
+    Raises ValueError unless ``m_disc <= m_trust`` (``inf`` allowed: the literal seed rule).
+    """
+    if m_trust is None:
+        return TRUST_FACTOR * float(m_disc)
+    t = _as_number(m_trust)
+    if t is None or np.isnan(t) or t < float(m_disc):
+        raise ValueError(f"m_trust must be None or a number >= m_disc ({m_disc!r}; np.inf for "
+                         f"seed B's literal rule), got {m_trust!r}")
+    return t
+
+
 def novelty_decision(proba_max: np.ndarray, d_min: np.ndarray, *, m_disc: float,
-                     p_disc: float, rule: str = "seed") -> np.ndarray:
+                     p_disc: float, rule: str = "seed", m_trust: float = np.inf) -> np.ndarray:
     """Combined decision value, shape (n,): negative = new, >= 0 = known.
 
-    ``m_disc - d_min`` (eq. 7: new when ``d_min > m_disc``). With ``rule="seed"`` (section V-A)
-    windows whose readout is confident (``proba_max > p_disc``) are known: their value is
-    clipped below at 0. With ``rule="distance"`` eq. 7 alone decides (the readout's confidence is
-    ignored; useful because a softmax readout is often confident far from its training data).
-    NaN inputs give NaN.
+    Parameters
+    ----------
+    proba_max : ndarray, shape (n,)
+        Largest readout probability of each window.
+    d_min : ndarray, shape (n,)
+        Novelty score of the nearest class, in the units of `m_disc` (`novelty_score`).
+    m_disc, p_disc : float
+        Eq. 7 threshold and section V-A readout probability.
+    rule : {"seed", "distance"}
+    m_trust : float, default inf
+        Section V-A trust bound (>= `m_disc`, same units as `d_min`).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        ``m_disc - d_min`` (eq. 7: new when ``d_min > m_disc``). With ``rule="seed"`` a window
+        whose readout is confident (``proba_max > p_disc``) is known while ``d_min <= m_trust``
+        (its value is clipped below at 0) and new beyond (value ``m_trust - d_min``), i.e.
+        ``max(m_disc - d_min, min(0, m_trust - d_min))``, continuous in `d_min`. The default
+        ``m_trust=inf`` is seed B's literal rule; ``rule="distance"`` ignores the readout.
+        NaN inputs give NaN.
     """
-    value = np.asarray(m_disc - d_min, dtype=float)
+    d = np.asarray(d_min, dtype=float)
+    value = np.asarray(m_disc - d, dtype=float)
     if rule == "distance":
         return value
     if rule != "seed":
         raise ValueError(f"rule must be 'seed' or 'distance', got {rule!r}")
-    return np.where(proba_max > p_disc, np.maximum(value, 0.0), value)
+    m_trust = float(m_trust)
+    if m_trust < m_disc:
+        raise ValueError(f"m_trust must be >= m_disc ({m_disc}), got {m_trust}")
+    with np.errstate(invalid="ignore"):
+        trusted = np.maximum(value, np.minimum(0.0, m_trust - d)) if np.isfinite(m_trust) \
+            else np.maximum(value, 0.0)
+    return np.where(np.asarray(proba_max) > p_disc, trusted, value)
 
 
-def m_disc_for_acceptance(acceptance: float = 0.99, n_features: int = 12) -> float:
+def m_disc_for_acceptance(acceptance: float = 0.99, n_features: int = 12, *,
+                          distance: str = "squared") -> float:
     """Discrimination distance that accepts a fraction `acceptance` of a Gaussian class's windows.
 
     Under a class's own Gaussian, ``d^2`` is chi-square with `n_features` degrees of freedom, so
-    ``M_disc = sqrt(chi2.ppf(acceptance, n_features))``: 4.3 / 4.6 / 5.1 for 0.90 / 0.95 / 0.99
-    with seed B's 12 features. (Seed B's M_disc of 17-29 cannot be on this scale: a known window
-    is then about ``sqrt(12) = 3.5`` from its class, and ``chi2.sf(17**2, 12)`` is 1e-54.)
+    ``M_disc = chi2.ppf(acceptance, n_features)`` on the squared scale (18.5 / 21.0 / 26.2 for
+    0.90 / 0.95 / 0.99 with seed B's 12 features; seed B's 17 / 23 / 29 are the 0.85 / 0.97 /
+    0.996 quantiles) and its square root with ``distance="mahalanobis"`` (4.3 / 4.6 / 5.1).
+    On real class models the score is smaller than chi-square(12) (the nearest of several
+    classes, shrunk covariances, and features with fewer than 12 free directions), so this
+    is a conservative (high) threshold.
     """
     a = _as_number(acceptance)
     if a is None or not 0.0 < a < 1.0:
         raise ValueError(f"acceptance must be a fraction strictly between 0 and 1, got {acceptance!r}")
     if isinstance(n_features, bool) or not isinstance(n_features, (int, np.integer)) or n_features < 1:
         raise ValueError(f"n_features must be a positive integer, got {n_features!r}")
-    return float(np.sqrt(chi2.ppf(a, int(n_features))))
+    q = float(chi2.ppf(a, int(n_features)))
+    return q if _check_distance(distance) == "squared" else float(np.sqrt(q))
+
+
+def _check_distance(distance: Any) -> str:
+    if not isinstance(distance, str) or distance not in DISTANCES:
+        raise ValueError(f"distance must be 'squared' (M_disc compared with d^2, the default) or "
+                         f"'mahalanobis' (with d), got {distance!r}")
+    return distance
 
 
 def _check_rule(rule: Any) -> str:
@@ -257,9 +363,19 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
     Parameters
     ----------
     m_disc : float, default 17.0
-        Discrimination distance ``M_disc`` (eq. 7), in Mahalanobis units.
+        Discrimination distance ``M_disc`` (eq. 7), in the units of `distance`: with the
+        default ``"squared"`` a window is new when its squared Mahalanobis distance to every
+        class exceeds it (17 = the 0.85 quantile of chi-square(12); module docstring).
     p_disc : float, default 0.7
         Readout probability above which the readout is trusted (section V-A), in (0, 1).
+    distance : {"squared", "mahalanobis"}, default "squared"
+        Scale of the novelty score compared with `m_disc` and `m_trust`: ``min_k d_k^2`` or
+        ``min_k d_k`` (`novelty_score`). `distances` is eq. 6's ``d_k`` either way.
+    m_trust : float or None, default None
+        Trust bound of section V-A (``rule="seed"``), same units as `m_disc`, >= `m_disc`: a
+        confident readout (max probability > `p_disc`) keeps a window known only up to this
+        score. None means ``TRUST_FACTOR * m_disc`` (1.25 m_disc); ``np.inf`` is seed B's
+        literal rule (module docstring).
     shrinkage : "ledoit_wolf" or float in [0, 1], default "ledoit_wolf"
         Covariance shrinkage per class (`regularised_covariance`).
     ridge : float, default 1e-3
@@ -274,8 +390,9 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
         and the Gaussian class model fails (on `WhiskerRig` data, carpet held out: ROC AUC of
         the distance 0.69 raw, 0.96 with the log). ``False`` is seed B's feature vector.
     rule : {"seed", "distance"}, default "seed"
-        ``"seed"``: section V-A (a readout probability above `p_disc` means known, otherwise
-        eq. 7); ``"distance"``: eq. 7 alone (`novelty_decision`).
+        ``"seed"``: section V-A (a readout probability above `p_disc` means known while the
+        score is at most `m_trust`, otherwise eq. 7); ``"distance"``: eq. 7 alone
+        (`novelty_decision`).
     random_state : int, Generator or None
         Passed to the readout.
 
@@ -292,7 +409,11 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
     new_log_level_ : float
         Log density of the "new" hypothesis in the units of `features` (`new_log_level`).
     new_tail_probability_ : float
-        ``chi2.sf(m_disc^2, n_features)``.
+        ``chi2.sf(radius_^2, n_features)``: the fraction of a Gaussian class beyond M_disc.
+    radius_ : float
+        Mahalanobis distance of the eq. 7 boundary (``sqrt(m_disc)`` for "squared").
+    m_trust_ : float
+        Resolved trust bound (`trust_bound`).
     offset_ : float
         ``-m_disc``: ``decision_function = score_samples - offset_`` where the readout is not
         confident (scikit-learn's outlier convention).
@@ -309,9 +430,12 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
     def __init__(self, *, m_disc: float = 17.0, p_disc: float = 0.7,
                  shrinkage: "str | float" = "ledoit_wolf", ridge: float = 1e-3, C: float = 1.0,
                  ddof: int = 1, log_eigenvalues: bool = True, rule: str = "seed",
+                 distance: str = "squared", m_trust: float | None = None,
                  random_state: Any = None) -> None:
         self.m_disc = m_disc
         self.p_disc = p_disc
+        self.distance = distance
+        self.m_trust = m_trust
         self.shrinkage = shrinkage
         self.ridge = ridge
         self.C = C
@@ -332,9 +456,11 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
         y : array_like of str, shape (n_windows,)
             Every terrain needs at least 2 windows.
         """
-        _check_disc(self.m_disc, self.p_disc)
+        m_disc, _ = _check_disc(self.m_disc, self.p_disc)
         _check_reg(self.shrinkage, self.ridge)
         _check_rule(self.rule)
+        _check_distance(self.distance)
+        trust_bound(m_disc, self.m_trust)
         X = check_panel(X, allow_nan=True)
         y = check_labels(y, X.shape[0])
         F = _panel_features(X, self.ddof, self._log_floor())
@@ -360,9 +486,11 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
 
     def _set_levels(self) -> None:
         m_disc, _ = _check_disc(self.m_disc, self.p_disc)
+        self.radius_ = disc_radius(m_disc, self.distance)
+        self.m_trust_ = trust_bound(m_disc, self.m_trust)
         jac = float(np.sum(np.log(self.readout_.feature_scale_)))
-        self.new_log_level_ = new_log_level(self.gaussians_, m_disc) - jac
-        self.new_tail_probability_ = float(chi2.sf(m_disc**2, self.gaussians_.means.shape[1]))
+        self.new_log_level_ = new_log_level(self.gaussians_, self.radius_) - jac
+        self.new_tail_probability_ = float(chi2.sf(self.radius_**2, self.gaussians_.means.shape[1]))
         self.offset_ = -m_disc
 
     # -- array-level helpers ------------------------------------------------------------------
@@ -391,8 +519,9 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
         top = logits.max(axis=1)
         p_max = 1.0 / np.exp(logits - top[:, None]).sum(axis=1)  # largest softmax probability
         D = mahalanobis_to_classes(Z, self.gaussians_)
-        value = novelty_decision(p_max, D.min(axis=1), m_disc=float(self.m_disc),
-                                 p_disc=float(self.p_disc), rule=self.rule)
+        value = novelty_decision(p_max, novelty_score(D.min(axis=1), self.distance),
+                                 m_disc=float(self.m_disc), p_disc=float(self.p_disc),
+                                 rule=self.rule, m_trust=self.m_trust_)
         return value, logits, D
 
     # -- public API ---------------------------------------------------------------------------
@@ -407,15 +536,20 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
         return self.distances_from_features(self.features(X))
 
     def score_samples(self, X: Any) -> np.ndarray:
-        """Minus the distance to the nearest known class, shape (n_windows,): higher = more normal."""
-        return -np.min(self.distances(X), axis=1)
+        """Minus the novelty score of the nearest class, shape (n_windows,): higher = more normal.
+
+        ``-min_k d_k^2`` with ``distance="squared"``, ``-min_k d_k`` with "mahalanobis".
+        """
+        self._check_fitted()
+        return -novelty_score(np.min(self.distances(X), axis=1), self.distance)
 
     def decision_function(self, X: Any) -> np.ndarray:
         """Combined decision value, shape (n_windows,): negative = new terrain.
 
-        ``m_disc - min_k d_k`` (eq. 7), clipped below at 0 for windows whose readout probability
-        exceeds `p_disc` when ``rule="seed"`` (section V-A: those are known). NaN for unusable
-        windows.
+        ``m_disc - s`` with ``s`` the novelty score (``min_k d_k^2`` for "squared"; eq. 7).
+        With ``rule="seed"``, for windows whose readout probability exceeds `p_disc`:
+        ``max(m_disc - s, min(0, m_trust_ - s))`` (known up to the trust bound; section V-A,
+        `novelty_decision`). NaN for unusable windows.
         """
         return self._decide(self.features(X))[0]
 
@@ -472,7 +606,7 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
     @classmethod
     def from_state(cls, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> "NoveltyDetector":
         """Rebuild a fitted detector from `get_state` output."""
-        obj = cls(**meta["params"])
+        obj = cls(**_legacy_params(meta["params"]))
         r_arrays = {k[len("readout_"):]: v for k, v in arrays.items() if k.startswith("readout_")}
         obj.readout_ = EigenFeatureClassifier.from_state(r_arrays, meta["readout"])
         obj.classes_ = obj.readout_.classes_
@@ -480,6 +614,19 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
         obj.gaussians_ = gaussians_from_covariances(arrays["means"], arrays["covariances"])
         obj._set_levels()
         return obj
+
+
+def _legacy_params(params: dict[str, Any]) -> dict[str, Any]:
+    """Parameters of a stored state; states written before `distance` existed keep their meaning.
+
+    Those compared ``min_k d_k`` with ``m_disc`` and trusted every confident readout, so they
+    load as ``distance="mahalanobis"``, ``m_trust=inf``.
+    """
+    params = dict(params)
+    if "distance" not in params:
+        params["distance"] = "mahalanobis"
+        params.setdefault("m_trust", float("inf"))
+    return params
 
 
 def gaussians_from_covariances(means: np.ndarray, covariances: np.ndarray) -> ClassGaussians:

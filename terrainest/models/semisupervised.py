@@ -4,19 +4,24 @@ Workflow per unlabelled window (segment), in stream order (seed B Fig. 7):
 
 1. *Prediction and novelty decision* (sections IV-A/B, V-A). The window's eigen-features get the
    logistic readout's probabilities over the readout classes and Mahalanobis distances to every
-   class of the database. If the nearest class is an auto-created (provisional) class and
-   within ``m_disc``, the window is that class (the readout does not know provisional classes,
-   so its confidence says nothing about them). Otherwise, if the readout's largest probability
-   exceeds ``p_disc`` the readout's class is taken (``rule="seed"``; skipped with
-   ``rule="distance"``); otherwise the window is new when it is
-   further than ``m_disc`` from every class (eq. 7) and the readout's class when it is not.
+   class of the database; the novelty score is the nearest class's squared distance
+   (``distance="squared"``, the default; ``"mahalanobis"``: the distance itself), the scale
+   on which seed B's M_disc = 17 is meaningful (`terrainest.models.novelty`). If the nearest
+   class is an auto-created (provisional) class and its score is within ``m_disc``, the
+   window is that class (the readout does not know provisional classes, so its confidence says
+   nothing about them). Otherwise, if the readout's largest probability exceeds ``p_disc``
+   and the score is within the trust bound ``m_trust`` (default ``1.25 m_disc``), the
+   readout's class is taken (``rule="seed"``; skipped with ``rule="distance"``); otherwise the
+   window is new when its score exceeds ``m_disc`` for every class (eq. 7) and the readout's
+   class when it does not.
 2. *Known window* ("rejected"): it is saved to its class's database (when ``update_known``),
    which holds at most ``n_per_class`` windows (the oldest are dropped). When any class has
    received ``retrain_every`` (20) new windows since the last retraining, the whole model (the
    readout and every class Gaussian) is retrained on the database (section IV-D).
 3. *New window* ("accepted"): it is kept as *pending*. Two consecutive windows (no known window
    in between) that are both new and **agree** (their Mahalanobis distance under the pooled
-   covariance of the readout classes is at most ``agree_distance``, default ``m_disc``) are
+   covariance of the readout classes, on the scale of `distance`, is at most
+   ``agree_distance``, default ``m_disc``) are
    put in the buffer (the pending one too, once); an isolated new window (an outlier of a known
    terrain, a bump) never enters it (section IV-C). So a run of agreeing new windows fills the
    buffer one per window from its second window on, and the class is created at the
@@ -56,7 +61,12 @@ from terrainest.models.novelty import (
     _check_disc,
     _check_reg,
     _check_rule,
+    _check_distance,
+    _legacy_params,
     class_gaussians,
+    disc_radius,
+    novelty_score,
+    trust_bound,
     gaussian_log_densities,
     gaussians_from_covariances,
     mahalanobis,
@@ -88,9 +98,15 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
     Parameters
     ----------
     m_disc : float, default 17.0
-        Discrimination distance (eq. 7), Mahalanobis units.
+        Discrimination distance (eq. 7), in the units of `distance` (squared Mahalanobis
+        distance by default).
     p_disc : float, default 0.7
         Readout probability above which the readout is trusted (section V-A).
+    distance : {"squared", "mahalanobis"}, default "squared"
+        Scale of `m_disc`, `m_trust` and `agree_distance` (`NoveltyDetector`).
+    m_trust : float or None, default None
+        Trust bound of the confident readout (``rule="seed"``), >= `m_disc`; None means
+        ``1.25 m_disc``, ``np.inf`` seed B's literal rule (`NoveltyDetector`).
     buffer_size : int, default 30
         Buffered new windows needed to create a class (section IV-C).
     retrain_every : int, default 20
@@ -98,7 +114,8 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
     n_per_class : int, default 200
         Windows per class in the database (N); a created class joins the readout at N.
     agree_distance : float, optional
-        Largest distance between two consecutive new windows that agree; default `m_disc`.
+        Largest distance (units of `distance`) between two consecutive new windows that
+        agree; default `m_disc`.
     update_known : bool, default True
         Save windows judged known to their class's database (self-training, section IV-B).
     new_prefix : str, default "new"
@@ -144,9 +161,12 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
                  update_known: bool = True, new_prefix: str = "new",
                  shrinkage: "str | float" = "ledoit_wolf", ridge: float = 1e-3, C: float = 1.0,
                  ddof: int = 1, log_eigenvalues: bool = True, rule: str = "seed",
+                 distance: str = "squared", m_trust: float | None = None,
                  random_state: Any = None) -> None:
         self.m_disc = m_disc
         self.p_disc = p_disc
+        self.distance = distance
+        self.m_trust = m_trust
         self.buffer_size = buffer_size
         self.retrain_every = retrain_every
         self.n_per_class = n_per_class
@@ -166,9 +186,11 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
 
     # -- validation ---------------------------------------------------------------------------
     def _check_params(self) -> None:
-        _check_disc(self.m_disc, self.p_disc)
+        m_disc, _ = _check_disc(self.m_disc, self.p_disc)
         _check_reg(self.shrinkage, self.ridge)
         _check_rule(self.rule)
+        _check_distance(self.distance)
+        trust_bound(m_disc, self.m_trust)
         _positive_int(self.buffer_size, "buffer_size")
         _positive_int(self.retrain_every, "retrain_every")
         n = _positive_int(self.n_per_class, "n_per_class")
@@ -265,7 +287,8 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
         is_readout = np.isin(self.known_classes_, self.readout_classes_)
         pooled = self.gaussians_.covariances[is_readout].mean(axis=0)
         self.pooled_precision_ = np.linalg.inv(pooled)
-        self.new_log_level_ = new_log_level(self.gaussians_, float(self.m_disc))
+        self.new_log_level_ = new_log_level(self.gaussians_, disc_radius(self.m_disc, self.distance))
+        self.m_trust_ = trust_bound(float(self.m_disc), self.m_trust)
 
     def _scale(self, F: np.ndarray) -> np.ndarray:
         return (F - self.feature_mean_) / self.feature_scale_
@@ -278,12 +301,15 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
         m_disc, p_disc = float(self.m_disc), float(self.p_disc)
         finite = np.isfinite(D).all(axis=1)
         k_near = np.argmin(np.where(np.isfinite(D), D, np.inf), axis=1)
-        d_min = D[np.arange(D.shape[0]), k_near]
+        score = novelty_score(D[np.arange(D.shape[0]), k_near], self.distance)
         provisional = ~np.isin(self.known_classes_, self.readout_classes_)
-        by_prov = finite & provisional[k_near] & (d_min <= m_disc)
+        by_prov = finite & provisional[k_near] & (score <= m_disc)
         readout_label = self.readout_.classes_[np.argmax(np.nan_to_num(P, nan=-1.0), axis=1)]
-        confident = (P.max(axis=1) > p_disc) if self.rule == "seed" else np.zeros(len(P), bool)
-        new = finite & ~by_prov & ~confident & (d_min > m_disc)
+        if self.rule == "seed":
+            confident = (P.max(axis=1) > p_disc) & (score <= self.m_trust_)
+        else:
+            confident = np.zeros(len(P), bool)
+        new = finite & ~by_prov & ~confident & (score > m_disc)
         labels = readout_label.astype(object)
         labels[by_prov] = self.known_classes_[k_near[by_prov]]
         labels[new] = "new"
@@ -400,8 +426,8 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
 
     def _agree(self, a: np.ndarray, b: np.ndarray) -> bool:
         limit = float(self.m_disc if self.agree_distance is None else self.agree_distance)
-        d = mahalanobis(self._scale(b)[None], self._scale(a), self.pooled_precision_)[0]
-        return bool(d <= limit)
+        d = mahalanobis(self._scale(b)[None], self._scale(a), self.pooled_precision_)
+        return bool(novelty_score(d, self.distance)[0] <= limit)
 
     def _on_new(self, f: np.ndarray) -> None:
         if self.pending_.shape[0] and self._agree(self.pending_[0], f):
@@ -503,7 +529,7 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
             raise ValueError(
                 f"meta is not a {STATE_FORMAT} state (format {meta.get('format')!r}, version "
                 f"{meta.get('version')!r}; expected version {STATE_VERSION})")
-        obj = cls(**meta["params"])
+        obj = cls(**_legacy_params(meta["params"]))
         r_arrays = {k[len("readout_"):]: v for k, v in arrays.items() if k.startswith("readout_")}
         obj.readout_ = EigenFeatureClassifier.from_state(r_arrays, meta["readout"])
         obj.known_classes_ = np.array(meta["known_classes"], dtype=str)

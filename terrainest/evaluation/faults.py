@@ -1,0 +1,166 @@
+"""Protocol ``faults``: degradation of the fused terrain filter against sensor-fault level.
+
+Setup: `TerrainEstimator` with the default measurement models (leg: `EchoStateClassifier`,
+whisker: `EigenFeatureClassifier`) is trained on clean single-terrain recordings of every known
+terrain from both rigs (training seeds). Test courses are random sequences of 5-30 s segments
+over the known terrains, driven by both rigs (other seeds). For each fault kind of
+:func:`terrainest.physics.sensors.inject_faults` and each level, the faults are injected into
+every sensor's recording of every course (independent seeds per sensor, course and level) and
+the filtered accuracy is scored:
+
+- ``dropout``: fraction of samples lost (NaN in every channel), 0-50 %;
+- ``bumps``: impulsive disturbances per second, 0-1 /s;
+- ``stuck``: fraction of time each channel repeats its last value (0.2-2 s runs);
+- ``flatline``: fraction of time each channel reads a rail value (0.2-2 s runs);
+- ``drift``: bias drift in channel standard deviations per minute (linear ramp).
+
+Level 0 of every kind is the clean condition (scored once). Metrics per level: steady-state
+filtered accuracy (windows at least ``settle`` s after a switch; `BeliefTrace.accuracy`) of the
+fused estimator and of each sensor filtered alone.
+
+Rerun: ``terrainest.evaluation.faults.run(seed=0, quick=True)`` (a CLI protocol once the lead
+registers it).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from terrainest._rng import as_generator
+
+__all__ = ["run", "FAULT_LEVELS", "QUICK_FAULT_LEVELS", "FAULT_UNITS"]
+
+#: Fault levels per kind (the argument of `inject_faults`), 0 = clean.
+FAULT_LEVELS: dict[str, tuple[float, ...]] = {
+    "dropout": (0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
+    "bumps": (0.0, 0.1, 0.25, 0.5, 1.0),
+    "stuck": (0.0, 0.1, 0.2, 0.4),
+    "flatline": (0.0, 0.1, 0.2, 0.4),
+    "drift": (0.0, 1.0, 3.0, 10.0),
+}
+
+#: Smaller grid for ``quick=True``.
+QUICK_FAULT_LEVELS: dict[str, tuple[float, ...]] = {
+    "dropout": (0.0, 0.25, 0.5),
+    "bumps": (0.0, 0.5, 1.0),
+    "stuck": (0.0, 0.2, 0.4),
+    "flatline": (0.0, 0.2, 0.4),
+    "drift": (0.0, 3.0, 10.0),
+}
+
+FAULT_UNITS = {"dropout": "fraction of samples", "bumps": "events per s",
+               "stuck": "fraction of time per channel", "flatline": "fraction of time per channel",
+               "drift": "channel sd per minute"}
+
+SETUPS = ("fused", "leg", "whisker")
+
+
+def _accuracy(est: Any, courses: Sequence[dict], known: Sequence[str], settle: float,
+              setup: str) -> tuple[float, int]:
+    """Steady-state filtered accuracy of `setup` over all `courses`, pooled over windows (the
+    windows `BeliefTrace.accuracy(settle=settle, known=known)` scores), and their number."""
+    from terrainest.evaluation.filter_study import score_trace
+
+    correct, count = 0, 0
+    for recs in courses:
+        sensors = recs if setup == "fused" else {setup: recs[setup]}
+        trace = est.run(sensors)
+        sc = score_trace(trace, known, settle=settle)
+        mask = sc["steady"] & ~sc["novel"] & (trace.truth != "")
+        correct += int(sc["correct"][mask].sum())
+        count += int(mask.sum())
+    return (correct / count if count else float("nan")), count
+
+
+def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = None,
+        train_seconds: float | None = None, n_courses: int | None = None,
+        course_seconds: float | None = None, levels: dict[str, Sequence[float]] | None = None,
+        settle: float = 3.0, progress: bool = False) -> dict[str, Any]:
+    """Run the fault-degradation study; returns plain JSON-ready numbers.
+
+    Parameters
+    ----------
+    seed : int
+        Master seed (training data, courses, faults).
+    quick : bool
+        Smaller study (120 s of training per terrain, 3 courses of 90 s, 3 levels per kind).
+    known : sequence of str, optional
+        Known terrains; default the catalogue without ``"carpet"`` (as the filter study).
+    train_seconds, n_courses, course_seconds : optional
+        Override the sizes (s, count, s).
+    levels : dict of kind -> sequence of float, optional
+        Fault levels per kind (a subset of `FAULT_LEVELS`' kinds); default `FAULT_LEVELS` or
+        `QUICK_FAULT_LEVELS`. Level 0 is added where missing.
+    settle : float
+        Seconds after every switch that are not scored.
+    progress : bool
+        Print one line per kind.
+
+    Returns
+    -------
+    dict
+        ``curves[kind] = {"levels", "unit", "fused", "leg", "whisker"}`` (accuracy per level),
+        ``clean`` (level-0 accuracies), ``windows_scored`` and ``setup``.
+    """
+    from terrainest.estimator import TerrainEstimator
+    from terrainest.evaluation.common import random_course, simulate_course, training_recordings
+    from terrainest.physics.sensors import inject_faults
+    from terrainest.physics.terrain import TERRAINS
+
+    if known is None:
+        known = tuple(t for t in TERRAINS if t != "carpet")
+    known = tuple(known)
+    if len(known) < 2:
+        raise ValueError(f"known must name at least two terrains, got {known!r}")
+    grid = dict(QUICK_FAULT_LEVELS if quick else FAULT_LEVELS) if levels is None else dict(levels)
+    unknown = set(grid) - set(FAULT_LEVELS)
+    if unknown:
+        raise ValueError(f"unknown fault kinds {sorted(unknown)}; choose from {sorted(FAULT_LEVELS)}")
+    grid = {k: tuple(sorted({0.0, *(float(v) for v in vals)})) for k, vals in grid.items()}
+    train_seconds = float(train_seconds or (120.0 if quick else 300.0))
+    n_courses = int(n_courses or (3 if quick else 6))
+    course_seconds = float(course_seconds or (90.0 if quick else 180.0))
+    rng = as_generator(seed)
+    train = training_recordings(known, seconds=train_seconds, seeds=(1000 + seed,), progress=progress)
+    est = TerrainEstimator(auto_label=False, random_state=int(rng.integers(2**31)))
+    est.fit(train)
+    courses = []
+    for _ in range(n_courses):
+        c = random_course(known, course_seconds, random_state=int(rng.integers(2**31)))
+        courses.append(simulate_course(c, random_state=int(rng.integers(2**31))))
+
+    clean = {}
+    windows = 0
+    for setup in SETUPS:
+        clean[setup], n = _accuracy(est, courses, known, settle, setup)
+        windows = max(windows, n)
+    curves: dict[str, Any] = {}
+    for kind, kind_levels in grid.items():
+        curve: dict[str, Any] = {"levels": list(kind_levels), "unit": FAULT_UNITS[kind],
+                                 **{s: [] for s in SETUPS}}
+        for level in kind_levels:
+            if level == 0.0:
+                for s in SETUPS:
+                    curve[s].append(clean[s])
+                continue
+            faulty = []
+            for recs in courses:
+                faulty.append({s: inject_faults(r, **{kind: level},
+                                                random_state=int(rng.integers(2**31)))
+                               for s, r in recs.items()})
+            for s in SETUPS:
+                curve[s].append(_accuracy(est, faulty, known, settle, s)[0])
+        curves[kind] = curve
+        if progress:
+            print(f"faults: {kind:9s} " + "  ".join(f"{lv:g}:{a:.3f}" for lv, a in
+                                                     zip(curve["levels"], curve["fused"])))
+    return {
+        "clean": clean,
+        "curves": curves,
+        "windows_scored": windows,
+        "setup": {"known": list(known), "train_seconds": train_seconds, "courses": n_courses,
+                  "course_seconds": course_seconds, "settle_s": settle, "seed": seed,
+                  "window_s": est.window, "fusion_weights": est.fusion_weights_},
+    }
