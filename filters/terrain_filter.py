@@ -347,7 +347,7 @@ def filter_update_benchmark(n_hypotheses: int = 12, n_updates: int = 20000, repe
     Returns
     -------
     dict
-        ``filter_update_us`` (best repeat, microseconds per update), ``filter_update_us_median``
+        ``filter_update_us`` (median repeat, microseconds per update), ``filter_update_us_best``
         and the arguments.
     """
     if n_hypotheses < 2 or n_updates < 1 or repeats < 1:
@@ -364,8 +364,8 @@ def filter_update_benchmark(n_hypotheses: int = 12, n_updates: int = 20000, repe
             f.update(r)
         times.append((time.perf_counter() - t0) / n_updates * 1e6)
     return {
-        "filter_update_us": float(min(times)),
-        "filter_update_us_median": float(np.median(times)),
+        "filter_update_us": float(np.median(times)),
+        "filter_update_us_best": float(min(times)),
         "n_hypotheses": int(n_hypotheses),
         "n_updates": int(n_updates),
         "repeats": int(repeats),

@@ -5,7 +5,8 @@ Each entry is a median over repeats, measured in this process (one core unless s
 - ``esn_step_us`` / ``reservoirpy_rls_step_us``: one online step (reservoir update + RLS) of
   `EchoStateClassifier`'s maths against reservoirpy's ``RLS`` on the same sizes, same run;
 - ``filter_update_us``: one `TerrainFilter.update` with 12 hypotheses;
-- ``eigen_window_us``: eigen-features + logistic readout + novelty decision per window;
+- ``eigen_window_us``: eigen-features + logistic readout + novelty decision for one window
+  alone (streaming); ``eigen_batch_window_us``: the same per window in batches of 256;
 - ``whisker_rtf`` / ``leg_rtf``: simulated seconds per wall-clock second of the two rigs;
 - ``dataset_1_worker_rtf`` / ``dataset_2_workers_rtf``: simulated seconds per wall second of
   `terrainest dataset` with one and two worker processes (includes process start-up).
@@ -27,6 +28,7 @@ __all__ = ["run_benchmarks", "machine", "GOALS"]
 GOALS: dict[str, tuple[str, float]] = {
     "filter_update_us": ("<", 20.0),
     "eigen_window_us": ("<", 50.0),
+    "eigen_batch_window_us": ("<", 50.0),
     "whisker_rtf": (">", 50.0),
     "leg_rtf": (">", 20.0),
     "esn_speedup_vs_reservoirpy": (">", 3.0),
@@ -65,15 +67,19 @@ def machine() -> dict[str, Any]:
 
 
 def _dataset_rtf(workers: int, seconds: float) -> float:
+    """Simulated seconds per wall second of `generate_dataset` (both rigs' terrains, whisker
+    and leg jobs alternating); includes starting the worker processes."""
     from terrainest.datasets import DatasetConfig, generate_dataset
 
-    config = DatasetConfig(rig="whisker", terrains=("floor", "sand"), seconds=seconds,
-                           seeds=(0, 1), speeds=(0.2,))
+    total = 0.0
+    t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        generate_dataset(config, tmp, workers=workers)
-        wall = time.perf_counter() - t0
-    return 4 * seconds / wall
+        for rig, speeds in (("whisker", (0.2,)), ("leg", None)):
+            config = DatasetConfig(rig=rig, terrains=("floor", "sand", "grass", "foam_b"),
+                                   seconds=seconds, seeds=(0,), speeds=speeds)
+            generate_dataset(config, f"{tmp}/{rig}", workers=workers)
+            total += 4 * seconds
+    return total / (time.perf_counter() - t0)
 
 
 def run_benchmarks(*, quick: bool = False, only: list[str] | None = None,
@@ -112,6 +118,7 @@ def run_benchmarks(*, quick: bool = False, only: list[str] | None = None,
 
         r = window_pipeline_benchmark(repeats=30 if quick else 200)
         results["eigen_window_us"] = float(r["eigen_window_us"])
+        results["eigen_batch_window_us"] = float(r["eigen_batch_window_us"])
         details["eigen"] = r
     if want("whisker"):
         say("whisker real-time factor")
@@ -129,7 +136,7 @@ def run_benchmarks(*, quick: bool = False, only: list[str] | None = None,
         results["leg_rtf"] = float(np.median(reps))
     if want("dataset"):
         say("dataset throughput, 1 and 2 workers")
-        seconds = 5.0 if quick else 30.0
+        seconds = 30.0 if quick else 120.0
         results["dataset_1_worker_rtf"] = _dataset_rtf(1, seconds)
         results["dataset_2_workers_rtf"] = _dataset_rtf(2, seconds)
         results["dataset_scaling"] = results["dataset_2_workers_rtf"] / results["dataset_1_worker_rtf"]

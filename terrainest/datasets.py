@@ -230,7 +230,9 @@ def _run_local(jobs: list[dict], out: Path, workers: int, progress: bool) -> lis
         return [run_job(j, str(out)) for j in _progress(jobs, len(jobs), "simulating", progress)]
     import multiprocessing as mp
 
-    ctx = mp.get_context("spawn")
+    # fork where the platform has it (no re-import of exudyn per worker); spawn elsewhere
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() and sys.platform != "darwin"
+                         else "spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
         futures = [pool.submit(run_job, j, str(out)) for j in jobs]
         results = []

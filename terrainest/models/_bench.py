@@ -78,20 +78,21 @@ def esn_step_benchmark(n_reservoir: int = 50, n_steps: int = 5000, repeats: int 
             node.partial_fit(res.step(u[t])[None, :], d[t : t + 1])
         return (time.perf_counter() - t0) / (n_steps - 1) * 1e6
 
-    # Interleaved repeats, so that both sides see the same machine load; best of each.
+    # Interleaved repeats, so that both sides see the same machine load; median of each.
     ours, seq, online = [], [], []
     for _ in range(repeats):
         ours.append(time_ours())
         if RpyRLS is not None:
             seq.append(time_rpy_sequence())
             online.append(time_rpy_online())
-    result = {"n_reservoir": n_reservoir, "n_steps": n_steps, "esn_step_us": min(ours),
+    med = lambda v: float(np.median(v))  # noqa: E731
+    result = {"n_reservoir": n_reservoir, "n_steps": n_steps, "esn_step_us": med(ours),
               "reservoirpy_rls_step_us": None, "reservoirpy_online_step_us": None,
               "speedup_vs_rls": None, "speedup_vs_online": None}
     if RpyRLS is None:
         return result
-    result["reservoirpy_rls_step_us"] = min(seq)
-    result["reservoirpy_online_step_us"] = min(online)
-    result["speedup_vs_rls"] = min(seq) / min(ours)
-    result["speedup_vs_online"] = min(online) / min(ours)
+    result["reservoirpy_rls_step_us"] = med(seq)
+    result["reservoirpy_online_step_us"] = med(online)
+    result["speedup_vs_rls"] = med(seq) / med(ours)
+    result["speedup_vs_online"] = med(online) / med(ours)
     return result

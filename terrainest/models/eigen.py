@@ -456,7 +456,7 @@ def window_pipeline_benchmark(*, repeats: int = 200, batch: int = 256, length: i
             t0 = time.perf_counter()
             fn()
             times.append(time.perf_counter() - t0)
-        return min(times) * 1e6
+        return float(np.median(times)) * 1e6
 
     single = best(lambda: det.predict(one), repeats)
     batched = best(lambda: det.predict(Xb), max(5, repeats // 20)) / batch

@@ -43,7 +43,9 @@ factor 1.25 was chosen on simulation seed 0 (train and test) and checked on fres
 (`terrainest.evaluation.seed_b.m_disc_scale_study`, `detection_rates`): with carpet held out
 at M_disc = 17, factors 1 / 1.25 / 1.5 / 2 / inf detect 98 / 91 / 84 / 54 / 43% of carpet and
 flag 8.6 / 8.0 / 7.0 / 5.6 / 2.8% of known windows on seed 0; 1.25 keeps the readout's say on
-borderline known windows while staying well above 80% detection.
+borderline known windows while staying well above 80% detection. On fresh seeds 1 / 2 / 3
+factor 1.25 gives 93 / 91 / 94% of carpet detected and 5.8 / 5.6 / 8.8% of known windows
+flagged (1.5 would give 82 / 81 / 86%, too close to the issue's 80%).
 
 The pure functions (`class_gaussians`, `mahalanobis`, `mahalanobis_to_classes`,
 `novelty_score`, `gaussian_log_densities`, `new_log_level`, `novelty_decision`,
@@ -421,9 +423,11 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
     Notes
     -----
     `predict` is ``+1`` (known) where `decision_function` >= 0 and ``-1`` (new) otherwise, so
-    the two always agree. See the module docstring for the scale of `m_disc` (use
-    `m_disc_for_acceptance` for a chi-square calibrated value) and for when ``rule="distance"``
-    is the better choice. For a Bayesian filter use `log_likelihoods`: densities on an absolute
+    the two always agree. See the module docstring for why `m_disc` is on the squared scale
+    by default and for the trust bound `m_trust` (`m_disc_for_acceptance` gives a chi-square
+    calibrated value). On `WhiskerRig` data the defaults (M_disc = 17, p_disc = 0.7, squared,
+    m_trust = 21.25) detect 91-94% of held-out carpet and flag 6-9% of known windows (fresh
+    seeds 1-3). For a Bayesian filter use `log_likelihoods`: densities on an absolute
     scale, one column per known class and a last column for "new".
     """
 

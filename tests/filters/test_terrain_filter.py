@@ -193,8 +193,8 @@ def test_million_streaming_updates_stay_finite_and_normalised():
 
 def test_benchmark_function_reports_microseconds():
     out = filter_update_benchmark(n_hypotheses=12, n_updates=200, repeats=2)
-    assert set(out) >= {"filter_update_us", "filter_update_us_median", "n_hypotheses"}
-    assert 0 < out["filter_update_us"] <= out["filter_update_us_median"]
+    assert set(out) >= {"filter_update_us", "filter_update_us_best", "n_hypotheses"}
+    assert 0 < out["filter_update_us_best"] <= out["filter_update_us"]
 
 
 def test_batch_run_equals_streaming_updates():
