@@ -272,6 +272,12 @@ class DisturbanceObserver:
         Python floats (the state has only ``order + 1`` entries), several times faster again.
         All three agree to 1e-10 (tests).
 
+    ml_fit : bool
+        Refine the least-squares AR start (process noise 0.9, measurement noise 0.1 of the
+        residual variance) by maximum likelihood (Nelder-Mead over the innovations, the slow
+        part of `fit`). Without it the gate, learned from the training NIS, still calibrates
+        the detection.
+
     Attributes
     ----------
     n_channels_ : int
@@ -293,7 +299,7 @@ class DisturbanceObserver:
                  bump_hold: int = 5, max_gated: int = 20, min_stuck_length: int = 10,
                  bump_weight: float = 2.0, adaptive: bool = True, scale_memory: float = 200.0,
                  learn_gate: bool = True, max_fit_samples: int = 20000, channel_reduce: str = "min",
-                 engine: str = "filterpy"):
+                 engine: str = "filterpy", ml_fit: bool = True):
         self.order = order
         self.disturbance_rate = disturbance_rate
         self.gate_alpha = gate_alpha
@@ -307,6 +313,7 @@ class DisturbanceObserver:
         self.max_fit_samples = max_fit_samples
         self.channel_reduce = channel_reduce
         self.engine = engine
+        self.ml_fit = ml_fit
 
     # -- fitting ----------------------------------------------------------------------------------
     def _check_params(self) -> None:
@@ -370,10 +377,12 @@ class DisturbanceObserver:
             if np.max(np.abs(np.linalg.eigvals(_companion(a0)))) >= 0.999:
                 a0 = a0 * 0.99 / np.max(np.abs(np.linalg.eigvals(_companion(a0))))
             theta0 = np.concatenate([a0, [math.log(0.9 * var0), math.log(0.1 * var0)]])
-            ml_runs = _limit_runs(runs, int(self.max_fit_samples))
-            res = optimize.minimize(_neg_loglik, theta0, args=(ml_runs, p, var0), method="Nelder-Mead",
-                                    options={"maxiter": 400 * (p + 2), "xatol": 1e-5, "fatol": 1e-3})
-            theta = res.x if res.fun < _neg_loglik(theta0, ml_runs, p, var0) else theta0
+            theta = theta0
+            if self.ml_fit:
+                ml_runs = _limit_runs(runs, int(self.max_fit_samples))
+                res = optimize.minimize(_neg_loglik, theta0, args=(ml_runs, p, var0), method="Nelder-Mead",
+                                        options={"maxiter": 400 * (p + 2), "xatol": 1e-5, "fatol": 1e-3})
+                theta = res.x if res.fun < _neg_loglik(theta0, ml_runs, p, var0) else theta0
             coef[j], qv[j], rv[j] = theta[:p], math.exp(theta[p]), math.exp(theta[p + 1])
             sv[j] = _steady_state(coef[j], qv[j], rv[j])[3]
             nll[j] = _neg_loglik(theta, runs, p, var0)

@@ -168,9 +168,10 @@ class TerrainEstimator:
     n_folds : int
         Folds (contiguous time blocks of every recording) for learning the fusion weights.
     disturbance : bool
-        Fit a `terrainest.filters.DisturbanceObserver` per sensor on the training signals; a
-        window's reliability is then the smaller of its valid fraction and the observer's
-        reliability (bumps, stuck or flat-lined samples).
+        Fit `terrainest.filters.DisturbanceObserver` per sensor and terrain on the training
+        signals; a window's reliability is then the smaller of its valid fraction and the
+        observers' reliability (bumps, stuck or flat-lined samples) expected under the
+        predicted belief (what is a bump on the floor is texture on cobblestone).
     random_state : int, Generator or None
 
     Attributes
@@ -179,7 +180,9 @@ class TerrainEstimator:
         Known classes, including created ones.
     models_ : dict of str -> SensorModel
     fusion_weights_ : dict of str -> float
-    observers_ : dict of str -> DisturbanceObserver (when `disturbance`)
+    observers_ : dict of str -> dict of str -> DisturbanceObserver
+        Per sensor (when `disturbance`): one observer per known terrain and a pooled one
+        (key ``""``) used under "new" and created classes.
     class_properties_ : dict of str -> ndarray (3,)
         Physical properties of every class with known ones (catalogue or estimated).
     """
@@ -284,8 +287,7 @@ class TerrainEstimator:
         self.observers_ = {}
         if self.disturbance:
             for s in self.sensor_names_:
-                self.observers_[s] = DisturbanceObserver(engine="scalar", max_fit_samples=3000).fit(
-                    _observer_signals([r.signals for r in recordings[s]]))
+                self.observers_[s] = self._fit_observers(recordings[s])
         self.fusion_weights_ = self._learn_fusion(panels)
         self.class_properties_ = {}
         for k in self.classes_:
@@ -296,6 +298,27 @@ class TerrainEstimator:
         self._created = {}
         self.reset()
         return self
+
+    def _fit_observers(self, recs: list[Recording]) -> dict[str, DisturbanceObserver]:
+        """A disturbance observer per known terrain (what is a bump on the floor is texture on
+        cobblestone) and a pooled one (key ``""``) for "new" and created classes."""
+        def make(signals: list[np.ndarray], ml_fit: bool) -> DisturbanceObserver:
+            return DisturbanceObserver(engine="scalar", max_fit_samples=3000, ml_fit=ml_fit).fit(
+                _observer_signals(signals))
+
+        out = {"": make([r.signals for r in recs], True)}
+        by_class: dict[str, list[np.ndarray]] = {}
+        for r in recs:
+            labels = r.labels
+            for name in np.unique(labels):
+                if name == "":
+                    continue
+                mask = labels == name
+                if mask.sum() >= 200:
+                    by_class.setdefault(str(name), []).append(r.signals[mask])
+        for name, signals in by_class.items():
+            out[name] = make(signals, False)  # the learned gate does the calibrating
+        return out
 
     def _cut_training(self, recs: list[Recording]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         Xs, ys, keys = [], [], []
@@ -416,86 +439,116 @@ class TerrainEstimator:
         return tuple(self.filter_.hypotheses)
 
     # -- one window ---------------------------------------------------------------------------------
-    def _observed_reliability(self, sensor: str, extended: np.ndarray, length: int) -> np.ndarray:
-        """Observer reliability of windows given with their lead-in, shape (n,).
+    def _observer_keys(self, sensor: str) -> list[str]:
+        """The observer used under each hypothesis (its own terrain's, else the pooled one)."""
+        obs = self.observers_.get(sensor, {})
+        return [h if h in obs else "" for h in self.hypotheses]
 
-        `extended` has shape (n, n_channels, lead + length); only the last `length` samples
-        count, the lead-in lets the observer's filter settle.
-        """
-        obs = self.observers_.get(sensor)
+    @staticmethod
+    def _window_reliability(obs: DisturbanceObserver, fl: Any, a: np.ndarray, b: np.ndarray,
+                            length: int) -> np.ndarray:
+        bad = np.vstack([np.zeros((1, fl.lost.shape[1])), np.cumsum(fl.lost | fl.stuck, axis=0)])
+        bump = np.vstack([np.zeros((1, fl.lost.shape[1])),
+                          np.cumsum(fl.bump & ~(fl.lost | fl.stuck), axis=0)])
+        r = 1.0 - ((bad[b] - bad[a]) + obs.bump_weight * (bump[b] - bump[a])) / float(length)
+        r = np.clip(r, 0.0, 1.0)
+        return r.min(axis=1) if obs.channel_reduce == "min" else r.mean(axis=1)
+
+    def _stream_reliability(self, sensor: str, rec: Recording, starts: np.ndarray) -> np.ndarray:
+        """Observer reliability of the windows at `starts` under every hypothesis, shape (n, H),
+        from one pass of each observer over the recording."""
+        fs = rec.sample_rate
+        length = max(1, int(round(self.window * fs)))
+        a = np.searchsorted(rec.t, starts - 1e-9 / fs, side="left")
+        b = np.minimum(a + length, rec.n_samples)
+        keys = self._observer_keys(sensor)
+        cols = {}
+        for key in dict.fromkeys(keys):
+            obs = self.observers_[sensor][key]
+            cols[key] = self._window_reliability(obs, obs.flags(rec.signals), a, b, length)
+        return np.stack([cols[k] for k in keys], axis=1)
+
+    def _observed_reliability(self, sensor: str, extended: np.ndarray, length: int) -> np.ndarray:
+        """Observer reliability under every hypothesis of windows given with their lead-in,
+        shape (n, H); `extended` is (n, n_channels, lead + length) and only the last `length`
+        samples count (the lead-in lets the observers' filters settle)."""
+        keys = self._observer_keys(sensor)
         n = extended.shape[0]
-        if obs is None:
-            return np.ones(n)
-        out = np.empty(n)
+        out = np.ones((n, len(keys)))
         for i in range(n):
             sig = extended[i].T
             start = 0
             while start < sig.shape[0] - length and np.isnan(sig[start]).all():
                 start += 1  # lead-in before the recording began
-            fl = obs.flags(sig[start:])
-            bad = (fl.lost | fl.stuck)[-length:].sum(axis=0)
-            bump = (fl.bump & ~(fl.lost | fl.stuck))[-length:].sum(axis=0)
-            r = np.clip(1.0 - (bad + obs.bump_weight * bump) / float(length), 0.0, 1.0)
-            out[i] = r.min() if obs.channel_reduce == "min" else r.mean()
+            sig = sig[start:]
+            a, b = np.array([sig.shape[0] - length]), np.array([sig.shape[0]])
+            cols = {}
+            for key in dict.fromkeys(keys):
+                obs = self.observers_[sensor][key]
+                cols[key] = self._window_reliability(obs, obs.flags(sig), a, b, length)[0]
+            out[i] = [cols[k] for k in keys]
         return out
-
-    def _stream_reliability(self, sensor: str, rec: Recording, starts: np.ndarray) -> np.ndarray:
-        """Observer reliability of the windows at `starts`, from one pass over the recording."""
-        obs = self.observers_[sensor]
-        fs = rec.sample_rate
-        length = max(1, int(round(self.window * fs)))
-        fl = obs.flags(rec.signals)
-        bad = np.vstack([np.zeros((1, rec.n_channels)), np.cumsum(fl.lost | fl.stuck, axis=0)])
-        bump = np.vstack([np.zeros((1, rec.n_channels)),
-                          np.cumsum(fl.bump & ~(fl.lost | fl.stuck), axis=0)])
-        a = np.searchsorted(rec.t, starts - 1e-9 / fs, side="left")
-        b = np.minimum(a + length, rec.n_samples)
-        r = 1.0 - ((bad[b] - bad[a]) + obs.bump_weight * (bump[b] - bump[a])) / float(length)
-        r = np.clip(r, 0.0, 1.0)
-        return r.min(axis=1) if obs.channel_reduce == "min" else r.mean(axis=1)
 
     def _measure(self, panels: Mapping[str, np.ndarray],
                  extended: Mapping[str, np.ndarray] | None = None,
-                 observed: Mapping[str, np.ndarray] | None = None) -> dict[str, Any]:
-        """Every sensor's robust log-likelihoods for a batch of windows, and their fused sum.
+                 observed: Mapping[str, np.ndarray] | None = None) -> dict[str, dict[str, np.ndarray]]:
+        """Every sensor's log-likelihoods, valid fractions and observer reliabilities for a batch
+        of windows (the parts of a measurement that do not depend on the belief).
 
-        `extended` holds the same windows with their lead-in, for the disturbance observer (the
-        streaming path); `observed` holds observer reliabilities computed already (the batch
-        path, from one pass over each recording).
-        Returns a dict with ``loglik`` (sensor -> (n, H) floored rows, NaN where missing),
-        ``weight`` (sensor -> (n,) tempering weight) and ``total`` ((n, H), NaN rows where no
-        sensor had a measurement).
+        `extended` holds the same windows with their lead-in, for the disturbance observers
+        (the streaming path); `observed` holds their reliabilities computed already (the batch
+        path, from one pass over each recording). Per sensor: ``loglik`` (n, H) with NaN rows
+        where missing, ``valid`` (n,) and ``observed`` (n, H) or None.
         """
-        H = len(self.hypotheses)
-        n = next(iter(panels.values())).shape[0]
-        total = np.zeros((n, H))
-        present = np.zeros(n, dtype=bool)
-        out_ll, out_w = {}, {}
+        out: dict[str, dict[str, np.ndarray]] = {}
         for s, X in panels.items():
             model = self.models_[s]
-            ll, rel = model.log_likelihoods(X)
+            ll, valid = model.log_likelihoods(X)
             order = [list(model.classes_).index(k) for k in self.classes_]
             ll = np.concatenate([ll[:, order], ll[:, -1:]], axis=1)
             if not self.new_terrain:
                 ll = ll[:, :-1]
             missing = np.isnan(ll).all(axis=1)
-            if observed is not None and s in observed:
-                rel = np.minimum(rel, observed[s])
-            elif extended is not None and s in extended:
-                rel = np.minimum(rel, self._observed_reliability(s, extended[s], X.shape[2]))
             ll = np.where(np.isnan(ll), 0.0, ll)
-            if self.new_terrain:
-                # a bumped or partly lost window looks unusual: it says nothing about novelty
-                ll[rel < NOVELTY_MIN_RELIABILITY, -1] = 0.0
-            ll = floor_loglik(ll, self.floor)
             ll[missing] = np.nan
-            w = np.clip(self.fusion_weights_.get(s, 1.0) * rel, 0.0, 1.0)
-            w[missing] = 0.0
-            total += np.where(missing[:, None], 0.0, ll * w[:, None])
-            present |= w > 0
-            out_ll[s], out_w[s] = ll, w
-        total[~present] = np.nan
-        return {"loglik": out_ll, "weight": out_w, "total": total}
+            obs = None
+            if observed is not None and s in observed:
+                obs = observed[s]
+            elif extended is not None and s in extended:
+                obs = self._observed_reliability(s, extended[s], X.shape[2])
+            out[s] = {"loglik": ll, "valid": valid, "observed": obs}
+        return out
+
+    def _combine(self, meas: Mapping[str, dict[str, np.ndarray]], j: int) -> tuple[Any, dict, dict]:
+        """Window `j`'s robust fused log-likelihood row under the current belief.
+
+        Each sensor's reliability is the smaller of its valid fraction and its observers'
+        reliability expected under the predicted belief; unreliable windows give no novelty
+        evidence; the row is floored, tempered by fusion weight times reliability, and summed.
+        Returns ``(total or None, per-sensor floored rows, per-sensor weights)``.
+        """
+        pred = self.filter_.posterior @ self.filter_.transition_matrix
+        total = np.zeros(len(self.hypotheses))
+        present = False
+        rows, weights = {}, {}
+        for s, m in meas.items():
+            ll = m["loglik"][j]
+            if np.isnan(ll).all():
+                rows[s], weights[s] = ll, 0.0
+                continue
+            rel = float(m["valid"][j])
+            if m["observed"] is not None:
+                rel = min(rel, float(pred @ m["observed"][j]))
+            ll = ll.copy()
+            if self.new_terrain and rel < NOVELTY_MIN_RELIABILITY:
+                ll[-1] = 0.0  # a bumped or partly lost window looks unusual: no novelty evidence
+            ll = floor_loglik(ll, self.floor)
+            w = float(np.clip(self.fusion_weights_.get(s, 1.0) * rel, 0.0, 1.0))
+            rows[s], weights[s] = ll, w
+            if w > 0:
+                total += w * ll
+                present = True
+        return (total if present else None), rows, weights
 
     def _property_measurement(self, weights: np.ndarray, names: Sequence[str]) -> tuple[Any, Any]:
         """Weighted catalogue properties of `names` and their spread as covariance."""
@@ -513,7 +566,7 @@ class TerrainEstimator:
 
     def _advance(self, total_row: np.ndarray, panels_row: Mapping[str, np.ndarray]) -> dict[str, Any]:
         """Filter update for one window, the property filter, and the auto-labelling rules."""
-        row = None if np.isnan(total_row).all() else total_row
+        row = None if total_row is None or np.isnan(total_row).all() else total_row
         self.filter_.update(row)
         post = self.filter_.posterior.copy()
         hyps = self.hypotheses
@@ -642,12 +695,14 @@ class TerrainEstimator:
         offset, meas = 0, self._measure(panels, observed=observed)
         for k in range(starts.size):
             j = k - offset
-            out = self._advance(meas["total"][j], {s: panels[s][k] for s in panels})
-            out["loglik"] = {s: meas["loglik"][s][j] for s in panels}
-            out["weight"] = {s: float(meas["weight"][s][j]) for s in panels}
+            total, lls, weights = self._combine(meas, j)
+            out = self._advance(total, {s: panels[s][k] for s in panels})
+            out["loglik"], out["weight"] = lls, weights
             if out["event"] is not None:
                 out["event"].update({"window": k, "t": float(starts[k] + self.window)})
                 if k + 1 < starts.size:  # the models changed: measure the rest anew
+                    observed = {s: self._stream_reliability(s, recordings[s], starts)
+                                for s in observed}
                     offset, meas = k + 1, self._measure({s: panels[s][k + 1:] for s in panels},
                                                         observed={s: v[k + 1:] for s, v in observed.items()})
             rows.append(out)
@@ -742,8 +797,8 @@ class TerrainEstimator:
             panel = {s: self._stream[s][: lengths[s]].T[None] for s in self.sensor_names_}
             ext = {s: np.concatenate([self._history[s], self._stream[s][: lengths[s]]]).T[None]
                    for s in self.sensor_names_ if s in self.observers_}
-            meas = self._measure(panel, ext)
-            results.append(self._advance(meas["total"][0], {s: panel[s][0] for s in panel}))
+            total, _, _ = self._combine(self._measure(panel, ext), 0)
+            results.append(self._advance(total, {s: panel[s][0] for s in panel}))
             for s in self.sensor_names_:  # keep the lead-in, drop what no later window needs
                 joined = np.concatenate([self._history[s], self._stream[s][: hops[s]]])
                 self._history[s] = joined[joined.shape[0] - leads[s]:]
