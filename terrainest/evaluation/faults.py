@@ -26,7 +26,6 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
-import numpy as np
 
 from terrainest._rng import as_generator
 

@@ -45,7 +45,6 @@ from terrainest.models.novelty import (
     mahalanobis_to_classes,
     novelty_decision,
     novelty_score,
-    regularised_covariance,
 )
 from terrainest.models.properties import (
     estimate_physical_properties,

@@ -110,3 +110,98 @@ def test_fault_arguments(kwargs, match):
         inject_faults(clean(), **kwargs)
     with pytest.raises(TypeError):
         inject_faults(np.zeros((3, 2)))
+
+
+# -- stuck, flat-lined and drifting channels ------------------------------------------------------
+def test_stuck_channels_hold_their_last_value():
+    rec = clean(n=4000, seed=1)
+    out = inject_faults(rec, stuck=0.25, random_state=3)
+    stuck = [f for f in out.meta["faults"] if f["kind"] == "stuck"]
+    assert {f["channel"] for f in stuck} == {"a", "b"}
+    for c, name in enumerate(rec.channels):
+        mask = fault_mask(out, "stuck", channel=name)
+        assert mask.sum() == round(0.25 * rec.n_samples)  # exact fraction per channel
+        np.testing.assert_array_equal(out.signals[~mask, c], rec.signals[~mask, c])
+        for f in (f for f in stuck if f["channel"] == name):
+            idx = np.flatnonzero((rec.t >= f["start"]) & (rec.t < f["stop"]))
+            held = rec.signals[idx[0] - 1, c] if idx[0] > 0 else rec.signals[0, c]
+            assert np.all(out.signals[idx, c] == held)
+            assert f["stop"] - f["start"] >= 0.2 - 1e-9  # runs of 0.2-2 s (touching runs merge)
+    assert not np.array_equal(fault_mask(out, "stuck", channel="a"), fault_mask(out, "stuck", channel="b"))
+    assert np.array_equal(fault_mask(out, "stuck"),
+                          fault_mask(out, "stuck", channel="a") | fault_mask(out, "stuck", channel="b"))
+
+
+def test_flatline_reads_a_rail_value():
+    rec = clean(n=4000, seed=2)
+    out = inject_faults(rec, flatline=0.3, random_state=4)
+    runs = [f for f in out.meta["faults"] if f["kind"] == "flatline"]
+    rails = {(name, float(rec.signals[:, c].min())) for c, name in enumerate(rec.channels)} | \
+            {(name, float(rec.signals[:, c].max())) for c, name in enumerate(rec.channels)}
+    assert {(f["channel"], f["value"]) for f in runs} <= rails
+    assert len({f["value"] for f in runs}) >= 3  # both rails occur
+    for c, name in enumerate(rec.channels):
+        mask = fault_mask(out, "flatline", channel=name)
+        assert mask.sum() == round(0.3 * rec.n_samples)
+        assert np.all(np.isin(out.signals[mask, c], [rec.signals[:, c].min(), rec.signals[:, c].max()]))
+        np.testing.assert_array_equal(out.signals[~mask, c], rec.signals[~mask, c])
+
+
+def test_drift_is_a_linear_ramp_in_standard_deviations_per_minute():
+    rec = clean(n=12000, seed=3)  # 120 s
+    out = inject_faults(rec, drift=2.0, random_state=5)
+    sd = rec.signals.std(axis=0)
+    offset = out.signals - rec.signals
+    for c, name in enumerate(rec.channels):
+        slope = np.polyfit(rec.t, offset[:, c], 1)[0]
+        assert abs(slope) == pytest.approx(2.0 * sd[c] / 60.0, rel=1e-9)
+        assert abs(offset[6000, c]) == pytest.approx(2.0 * sd[c], rel=1e-9)  # after 60 s: 2 sd
+        f = next(f for f in out.meta["faults"] if f["kind"] == "drift" and f["channel"] == name)
+        assert f["rate"] == pytest.approx(slope, rel=1e-9)
+    assert fault_mask(out, "drift").all()
+    assert out.meta["fault_config"][0]["drift_sd_per_min"] == 2.0
+
+
+def test_new_fault_kinds_do_not_move_dropout_or_bumps():
+    rec = clean()
+    base = inject_faults(rec, dropout=0.2, bumps=0.3, random_state=9)
+    more = inject_faults(rec, dropout=0.2, bumps=0.3, stuck=0.1, flatline=0.1, drift=1.0, random_state=9)
+    assert np.array_equal(fault_mask(base, "dropout"), fault_mask(more, "dropout"))
+    assert np.array_equal(fault_mask(base, "bump"), fault_mask(more, "bump"))
+    assert "stuck" not in base.meta["fault_config"][0]  # unchanged configuration record
+    again = inject_faults(rec, dropout=0.2, bumps=0.3, stuck=0.1, flatline=0.1, drift=1.0, random_state=9)
+    assert more == again
+    assert {"stuck", "flatline", "drift"} <= {f["kind"] for f in more.meta["faults"]}
+
+
+def test_stuck_on_a_single_sample_recording_and_nan_input():
+    one = Recording([0.0], [[1.0, 2.0]], ("a", "b"), sample_rate=100.0)
+    out = inject_faults(one, stuck=0.9, flatline=0.9, drift=5.0, random_state=0)
+    assert np.all(np.isfinite(out.signals))
+    gappy = inject_faults(clean(n=500), dropout=0.5, random_state=1)
+    out = inject_faults(gappy, flatline=0.2, stuck=0.2, random_state=2)
+    values = [f["value"] for f in out.meta["faults"] if f["kind"] == "flatline"]
+    assert values and np.all(np.isfinite(values))  # rails ignore the lost samples
+    lost = np.isnan(gappy.signals)
+    changed = fault_mask(out, "flatline") | fault_mask(out, "stuck")
+    assert np.array_equal(np.isnan(out.signals)[~changed], lost[~changed])
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(stuck=-0.1), "stuck"), (dict(stuck=0.95), "stuck"), (dict(flatline=float("nan")), "flatline"),
+    (dict(flatline=2), "flatline"), (dict(drift=-1.0), "drift"), (dict(drift=float("inf")), "drift"),
+    (dict(stuck=0.1, stuck_length=(0.0, 1.0)), "stuck_length"),
+    (dict(stuck=0.1, stuck_length=(2.0, 1.0)), "stuck_length"), (dict(stuck_length="ab"), "stuck_length"),
+])
+def test_new_fault_arguments(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        inject_faults(clean(), **kwargs)
+
+
+def test_fault_mask_arguments():
+    out = inject_faults(clean(), stuck=0.1, random_state=0)
+    with pytest.raises(ValueError, match="kind must be one of"):
+        fault_mask(out, "gremlin")
+    with pytest.raises(ValueError, match="unknown channel"):
+        fault_mask(out, "stuck", channel="zz")
+    assert not fault_mask(out, "dropout").any()

@@ -11,12 +11,15 @@ from scipy.stats import multivariate_normal
 from terrainest.evaluation.seed_b import panel, synthetic_whisker_recordings
 from terrainest.models.eigen import eigen_features
 from terrainest.models.novelty import (
+    TRUST_FACTOR,
     NoveltyDetector,
     class_gaussians,
     mahalanobis,
     new_log_level,
     novelty_decision,
+    novelty_score,
     regularised_covariance,
+    trust_bound,
 )
 
 KNOWN = ("brick", "grass", "sand", "floor", "carpet")
@@ -36,7 +39,7 @@ def data():
 @pytest.fixture(scope="module")
 def detector(data):
     X, y, *_ = data
-    return NoveltyDetector(m_disc=8.0, rule="distance", random_state=0).fit(X, y)
+    return NoveltyDetector(m_disc=8.0, rule="distance", distance="mahalanobis", random_state=0).fit(X, y)
 
 
 def test_held_out_class_detected_and_known_accepted(detector, data):
@@ -70,6 +73,26 @@ def test_distances_match_independent_computation(detector, data):
         ref = np.sqrt(np.einsum("ni,ij,nj->n", diff, np.linalg.inv(cov), diff))
         np.testing.assert_allclose(D[:, k], ref, rtol=1e-6)
     np.testing.assert_allclose(detector.score_samples(Xk[:20]), -D.min(axis=1))
+    squared = NoveltyDetector(m_disc=64.0, rule="distance", random_state=0).fit(X, y)
+    np.testing.assert_allclose(squared.distances(Xk[:20]), D)  # eq. 6 either way
+    np.testing.assert_allclose(squared.score_samples(Xk[:20]), -D.min(axis=1) ** 2)
+
+
+def test_squared_scale_is_the_mahalanobis_scale_squared(detector, data):
+    X, y, Xk, _, Xn = data
+    Xa = np.concatenate([Xk, Xn])
+    for rule in ("distance", "seed"):
+        a = NoveltyDetector(m_disc=8.0, m_trust=10.0, rule=rule, distance="mahalanobis",
+                            random_state=0).fit(X, y)
+        b = NoveltyDetector(m_disc=64.0, m_trust=100.0, rule=rule, random_state=0).fit(X, y)
+        np.testing.assert_array_equal(a.predict(Xa), b.predict(Xa))
+        np.testing.assert_array_equal(a.predict_terrain(Xa), b.predict_terrain(Xa))
+        np.testing.assert_allclose(a.log_likelihoods(Xa), b.log_likelihoods(Xa))
+        assert a.radius_ == b.radius_ == 8.0
+        assert a.new_tail_probability_ == b.new_tail_probability_
+    assert NoveltyDetector().fit(X, y).m_trust_ == pytest.approx(TRUST_FACTOR * 17.0)
+    np.testing.assert_array_equal(novelty_score([2.0, 3.0]), [4.0, 9.0])
+    np.testing.assert_array_equal(novelty_score([2.0, 3.0], "mahalanobis"), [2.0, 3.0])
 
 
 def test_raw_eigenvalue_option(data):
@@ -87,17 +110,32 @@ def test_seed_rule_trusts_a_confident_readout():
     value = novelty_decision(np.array([0.9]), np.array([30.0]), m_disc=17.0, p_disc=0.7,
                              rule="distance")
     np.testing.assert_array_equal(value, [-13.0])
+    # a confident readout is trusted only up to the trust bound, continuously
+    value = novelty_decision(np.full(5, 0.9), np.array([10.0, 17.0, 20.0, 25.0, 30.0]),
+                             m_disc=17.0, p_disc=0.7, m_trust=25.0)
+    np.testing.assert_array_equal(value, [7.0, 0.0, 0.0, 0.0, -5.0])
+    value = novelty_decision(np.full(2, 0.5), np.array([20.0, 30.0]), m_disc=17.0, p_disc=0.7,
+                             m_trust=25.0)
+    np.testing.assert_array_equal(value, [-3.0, -13.0])
+    assert trust_bound(17.0) == pytest.approx(21.25) and trust_bound(17.0, np.inf) == np.inf
+    with pytest.raises(ValueError, match="m_trust"):
+        trust_bound(17.0, 10.0)
 
 
-def test_seed_rule_detector_never_flags_confident_windows(data):
+def test_seed_rule_trusts_confident_windows_up_to_the_trust_bound(data):
     X, y, Xk, _, Xn = data
-    det = NoveltyDetector(m_disc=8.0, random_state=0).fit(X, y)
     Xa = np.concatenate([Xk, Xn])
-    confident = det.readout_.predict_proba(Xa).max(axis=1) > det.p_disc
-    pred = det.predict(Xa)
-    assert np.all(pred[confident] == 1)
-    far = det.distances(Xa).min(axis=1) > det.m_disc
-    np.testing.assert_array_equal(pred[~confident], np.where(far[~confident], -1, 1))
+    literal = NoveltyDetector(m_disc=16.0, m_trust=np.inf, random_state=0).fit(X, y)
+    confident = literal.readout_.predict_proba(Xa).max(axis=1) > literal.p_disc
+    score = literal.distances(Xa).min(axis=1) ** 2
+    pred = literal.predict(Xa)
+    assert np.all(pred[confident] == 1)  # seed B's literal section V-A
+    np.testing.assert_array_equal(pred[~confident], np.where(score[~confident] > 16.0, -1, 1))
+    bounded = NoveltyDetector(m_disc=16.0, m_trust=40.0, random_state=0).fit(X, y)
+    pred = bounded.predict(Xa)
+    np.testing.assert_array_equal(pred[confident], np.where(score[confident] > 40.0, -1, 1))
+    np.testing.assert_array_equal(pred[~confident], np.where(score[~confident] > 16.0, -1, 1))
+    assert np.any(confident & (score > 40.0))  # the bound matters on this data
 
 
 def test_regularised_covariance():
@@ -165,11 +203,24 @@ def test_state_round_trip(detector, data):
     np.testing.assert_array_equal(clone.log_likelihoods(Xa), detector.log_likelihoods(Xa))
 
 
+def test_state_without_distance_keeps_its_old_meaning(data):
+    X, y, Xk, _, Xn = data
+    old = NoveltyDetector(m_disc=4.0, distance="mahalanobis", m_trust=np.inf, random_state=0).fit(X, y)
+    arrays, meta = old.get_state()
+    meta = json.loads(json.dumps(meta))
+    del meta["params"]["distance"], meta["params"]["m_trust"]  # a state written before them
+    clone = NoveltyDetector.from_state(arrays, meta)
+    assert clone.distance == "mahalanobis" and clone.m_trust_ == np.inf
+    Xa = np.concatenate([Xk, Xn])
+    np.testing.assert_array_equal(clone.decision_function(Xa), old.decision_function(Xa))
+
+
 @pytest.mark.parametrize("params, match", [
     ({"m_disc": 0.0}, "m_disc"), ({"m_disc": -1.0}, "m_disc"), ({"m_disc": np.inf}, "m_disc"),
     ({"p_disc": 0.0}, "p_disc"), ({"p_disc": 1.0}, "p_disc"), ({"p_disc": 1.5}, "p_disc"),
     ({"rule": "vote"}, "rule"), ({"shrinkage": "oas"}, "shrinkage"), ({"ridge": 0.0}, "ridge"),
     ({"m_disc": "far"}, "m_disc"), ({"p_disc": None}, "p_disc"), ({"shrinkage": 2}, "shrinkage"),
+    ({"distance": "cosine"}, "distance"), ({"m_trust": 5.0}, "m_trust"), ({"m_trust": "x"}, "m_trust"),
 ])
 def test_bad_parameters_raise(data, params, match):
     X, y, *_ = data
@@ -200,11 +251,41 @@ def test_m_disc_for_acceptance_is_the_chi_quantile(detector, data):
     from scipy.stats import chi2
 
     from terrainest.models.novelty import m_disc_for_acceptance
-    assert m_disc_for_acceptance(0.99, 12) == pytest.approx(np.sqrt(chi2.ppf(0.99, 12)))
+    assert m_disc_for_acceptance(0.99, 12) == pytest.approx(chi2.ppf(0.99, 12))
+    assert m_disc_for_acceptance(0.99, 12, distance="mahalanobis") == pytest.approx(
+        np.sqrt(chi2.ppf(0.99, 12)))
     rng = np.random.default_rng(3)
     d = np.linalg.norm(rng.standard_normal((20000, 12)), axis=1)
-    assert np.mean(d <= m_disc_for_acceptance(0.9)) == pytest.approx(0.9, abs=0.01)
+    assert np.mean(d <= m_disc_for_acceptance(0.9, distance="mahalanobis")) == pytest.approx(0.9, abs=0.01)
+    assert np.mean(d**2 <= m_disc_for_acceptance(0.9)) == pytest.approx(0.9, abs=0.01)
+    # seed B's grid on the squared scale: the 0.85 / 0.97 / 0.996 quantiles of chi-square(12)
+    np.testing.assert_allclose(chi2.cdf([17.0, 23.0, 29.0], 12), [0.850, 0.972, 0.996], atol=1e-3)
     with pytest.raises(ValueError, match="acceptance"):
         m_disc_for_acceptance(1.0)
     with pytest.raises(ValueError, match="n_features"):
         m_disc_for_acceptance(0.9, 0)
+    with pytest.raises(ValueError, match="distance"):
+        m_disc_for_acceptance(0.9, distance="d2")
+
+
+@pytest.mark.slow
+def test_issue_criterion_on_whisker_rig_at_m_disc_17():
+    """Issue 6: carpet held out, M_disc = 17: >= 80% of carpet new, <= 20% of known flagged.
+
+    Data as `terrainest.evaluation.seed_b.run(seed=2)`: 300 s per terrain for training and
+    150 s for testing, from independent child seeds (seed 0 was used to choose the defaults).
+    """
+    pytest.importorskip("terrainest.physics.whisker")
+    from terrainest._rng import as_generator
+    from terrainest.evaluation.seed_b import _simulate
+    from terrainest.physics.terrain import SEED_B_TERRAINS
+    from terrainest.physics.whisker import WhiskerRig
+
+    g_train, g_test, _, _ = as_generator(2).spawn(4)
+    rig = WhiskerRig(speed=0.2)
+    train = _simulate(rig, SEED_B_TERRAINS, 300.0, g_train, 1)
+    test = _simulate(rig, SEED_B_TERRAINS, 150.0, g_test, 1)
+    known = [t for t in train if t != "carpet"]
+    det = NoveltyDetector(m_disc=17.0, p_disc=0.7, random_state=0).fit(*panel(train, known))
+    assert np.mean(det.predict(panel(test, ["carpet"])[0]) == -1) >= 0.8
+    assert np.mean(det.predict(panel(test, known)[0]) == -1) <= 0.2

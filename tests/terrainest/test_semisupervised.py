@@ -12,7 +12,7 @@ from terrainest.models.semisupervised import SemiSupervisedTerrainClassifier
 
 KNOWN = ("cobblestone", "brick", "grass", "sand", "floor")
 NEW = "carpet"
-PARAMS = dict(m_disc=8.0, rule="distance", agree_distance=40.0, random_state=0)
+PARAMS = dict(m_disc=8.0, rule="distance", agree_distance=40.0, distance="mahalanobis", random_state=0)
 
 
 @pytest.fixture(scope="module")
@@ -169,13 +169,40 @@ def test_seed_rule_default_and_stream_protocol(data):
     X, y, Xk, yk, Xn = data
     m = SemiSupervisedTerrainClassifier(random_state=0).fit(X, y)
     assert m.rule == "seed" and m.m_disc == 17.0 and m.buffer_size == 30
+    assert m.distance == "squared" and m.m_trust_ == pytest.approx(1.25 * 17.0)
     assert np.mean(m.predict(Xk) == yk) > 0.9
+
+
+def test_squared_scale_matches_the_mahalanobis_scale(data):
+    X, y, Xk, _, Xn = data
+    a = SemiSupervisedTerrainClassifier(**{**PARAMS, "rule": "seed", "m_trust": 10.0}).fit(X, y)
+    b = SemiSupervisedTerrainClassifier(**{**PARAMS, "rule": "seed", "m_disc": 64.0, "m_trust": 100.0,
+                                           "agree_distance": 1600.0, "distance": "squared"}).fit(X, y)
+    Xa = np.concatenate([Xk, Xn[:60]])
+    np.testing.assert_array_equal(a.predict(Xa), b.predict(Xa))
+    np.testing.assert_allclose(a.predict_proba(Xa), b.predict_proba(Xa))
+    a.partial_fit(Xn[:60])
+    b.partial_fit(Xn[:60])
+    assert a.events_ == b.events_ and created(a) == ["new_1"]
+
+
+def test_state_without_distance_keeps_its_old_meaning(data):
+    X, y, Xk, _, Xn = data
+    old = SemiSupervisedTerrainClassifier(**{**PARAMS, "rule": "seed", "m_trust": np.inf}).fit(X, y)
+    arrays, meta = old.get_state()
+    meta = json.loads(json.dumps(meta))
+    del meta["params"]["distance"], meta["params"]["m_trust"]  # written before they existed
+    clone = SemiSupervisedTerrainClassifier.from_state(arrays, meta)
+    assert clone.distance == "mahalanobis"
+    Xa = np.concatenate([Xk, Xn])
+    np.testing.assert_array_equal(clone.predict(Xa), old.predict(Xa))
 
 
 def test_stream_protocol_function():
     train = synthetic_whisker_recordings(KNOWN + (NEW,), duration=150.0, random_state=44)
     test = synthetic_whisker_recordings(KNOWN + (NEW,), duration=150.0, random_state=45)
-    res = semi_supervised_stream(train, test, m_disc=8.0, rule="distance", agree_distance=40.0)
+    res = semi_supervised_stream(train, test, m_disc=8.0, rule="distance", agree_distance=40.0,
+                                 distance="mahalanobis")
     assert list(res["created"]) == ["new_1"]
     assert res["unknown_in_created"] > 0.8
     json.dumps(res)
@@ -186,6 +213,7 @@ def test_stream_protocol_function():
     ({"retrain_every": 1.5}, "retrain_every"), ({"n_per_class": 1}, "n_per_class"),
     ({"agree_distance": -1.0}, "agree_distance"), ({"new_prefix": ""}, "new_prefix"),
     ({"rule": "x"}, "rule"), ({"agree_distance": "near"}, "agree_distance"),
+    ({"distance": "l2"}, "distance"), ({"m_trust": 1.0}, "m_trust"),
 ])
 def test_bad_parameters_raise(data, params, match):
     X, y, *_ = data
@@ -228,13 +256,36 @@ def test_protocol_detection_rates(recordings):
     json.dumps(res)
     assert set(res["held_out"]) == {"cobblestone", "brick", "carpet", "floor"}
     for r in res["held_out"].values():
-        for rule in (r, r["distance_rule"]):
+        for rule in (r, r["literal_seed_rule"], r["distance_rule"]):
             assert len(rule["new_detected"]) == 3
             assert rule["new_detected"] == sorted(rule["new_detected"], reverse=True)  # stricter M_disc
             assert rule["known_accepted"] == sorted(rule["known_accepted"])
-        # the seed rule only ever turns "new" into "known"
-        assert all(a <= b for a, b in zip(r["new_detected"], r["distance_rule"]["new_detected"]))
+            np.testing.assert_allclose(np.add(rule["known_accepted"], rule["known_flagged"]), 1.0)
+        # trusting the readout only ever turns "new" into "known"; the trust bound less so
+        lit, bounded, dist = (r["literal_seed_rule"]["new_detected"], r["new_detected"],
+                              r["distance_rule"]["new_detected"])
+        assert all(a <= b <= c for a, b, c in zip(lit, bounded, dist))
     assert res["held_out"]["cobblestone"]["distance_rule"]["new_detected"][0] > 0.8
+
+
+def test_scale_study_agrees_with_the_detector(recordings):
+    from terrainest.evaluation.seed_b import SCALE_CANDIDATES, detection_rates, m_disc_scale_study
+    grid = (4.0, 8.0, 17.0)
+    study = m_disc_scale_study(*recordings, m_disc=grid)
+    json.dumps(study)
+    assert len(study["candidates"]) == 2 * len(SCALE_CANDIDATES)
+    table = detection_rates(*recordings, held_out=("carpet",), m_disc=grid)["held_out"]["carpet"]
+    lib = study["candidates"]["log|library|d2"]  # the detector's own definition
+    np.testing.assert_allclose(lib["distance"]["new_detected"], table["distance_rule"]["new_detected"])
+    np.testing.assert_allclose(lib["distance"]["known_flagged"], table["distance_rule"]["known_flagged"])
+    np.testing.assert_allclose(lib["seed"]["new_detected"], table["literal_seed_rule"]["new_detected"])
+    for key, entry in study["candidates"].items():
+        if key.endswith("|d"):  # d^2 on the same grid flags at least as much as d (d^2 >= d for d >= 1)
+            sq = study["candidates"][key[:-1] + "d2"]
+            for rule in ("seed", "distance"):
+                for k in ("new_detected", "known_flagged"):
+                    assert all(a >= b for a, b in zip(sq[rule][k], entry[rule][k]))
+            assert sq["median_known"] >= entry["median_known"] or entry["median_known"] < 1
 
 
 def test_protocol_confusion_and_length(recordings):

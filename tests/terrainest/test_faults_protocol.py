@@ -1,0 +1,56 @@
+"""The fault-degradation protocol (`terrainest.evaluation.faults`) on a tiny configuration."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from terrainest.evaluation import faults
+
+KNOWN = ("floor", "foam_a", "cobblestone")
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("TERRAINEST_CACHE", str(tmp_path_factory.mktemp("cache")))
+    try:
+        yield faults.run(seed=0, known=KNOWN, train_seconds=30.0, n_courses=1, course_seconds=40.0,
+                         levels={"dropout": (0.5,), "flatline": (0.9,), "drift": (20.0,)})
+    finally:
+        mp.undo()
+
+
+def test_structure_is_json_ready(tiny):
+    assert set(tiny) == {"clean", "curves", "windows_scored", "setup"}
+    assert set(tiny["curves"]) == {"dropout", "flatline", "drift"}
+    for kind, curve in tiny["curves"].items():
+        assert curve["levels"][0] == 0.0 and curve["levels"] == sorted(curve["levels"])
+        assert curve["unit"] == faults.FAULT_UNITS[kind]
+        for setup in ("fused", "leg", "whisker"):
+            assert len(curve[setup]) == len(curve["levels"])
+            assert all(0.0 <= a <= 1.0 for a in curve[setup])
+            assert curve[setup][0] == tiny["clean"][setup]  # level 0 is the clean condition
+    assert tiny["windows_scored"] >= 15  # 40 s course, 1.5 s windows, minus settling
+    assert tiny["setup"]["known"] == list(KNOWN)
+    json.loads(json.dumps(tiny))  # plain values only
+
+
+def test_accuracy_degrades_with_fault_level(tiny):
+    clean = tiny["clean"]["fused"]
+    assert clean >= 0.7  # three well separated terrains, both sensors
+    # 50% dropout costs at most a little: the filter carries the belief across gaps
+    assert tiny["curves"]["dropout"]["fused"][-1] >= clean - 0.25
+    # a channel flat-lined 90% of the time, or a bias drifting by 20 sd per minute, must hurt
+    assert tiny["curves"]["flatline"]["fused"][-1] < clean - 0.1
+    assert tiny["curves"]["drift"]["fused"][-1] < clean - 0.1
+
+
+def test_arguments_are_checked():
+    with pytest.raises(ValueError, match="unknown fault kinds"):
+        faults.run(known=KNOWN, levels={"gremlins": (0.1,)})
+    with pytest.raises(ValueError, match="at least two terrains"):
+        faults.run(known=("floor",))
+    assert np.all(np.diff(faults.FAULT_LEVELS["dropout"]) > 0) and faults.FAULT_LEVELS["dropout"][-1] == 0.5
