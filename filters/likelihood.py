@@ -232,7 +232,7 @@ def floor_loglik(loglik, floor: float = 0.05, *, relative_to: str = "max") -> np
         return _out(L, one)
     m = L.max(axis=1, keepdims=True)
     ok = np.isfinite(m[:, 0])
-    with np.errstate(under="ignore"):
+    with np.errstate(under="ignore", over="ignore"):  # a spread beyond the float range: e -> 0
         e = np.exp(L[ok] - m[ok])
     ref = 1.0 if relative_to == "max" else e.mean(axis=1, keepdims=True)
     L[ok] = m[ok] + np.log((1.0 - eps) * e + eps * ref)

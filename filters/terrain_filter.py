@@ -47,6 +47,8 @@ def _check_class_name(name, existing: Sequence[str]) -> str:
     return name
 
 
+
+
 class TerrainFilter:
     """Discrete Bayes filter over terrain hypotheses with an optional "new terrain" hypothesis.
 
@@ -234,7 +236,8 @@ class TerrainFilter:
         if m == -math.inf:
             return self._reject()
         p = self._AT @ self._p
-        w = p * np.exp(x - m)
+        with np.errstate(over="ignore"):  # values spanning more than the float range: far ones -> -inf
+            w = p * np.exp(x - m)
         s = float(w.sum())
         if s > _TINY:
             self._p = w / s

@@ -13,7 +13,7 @@ from terrainest.physics.terrain import (
     get_terrain,
     gibson_ashby_foam,
 )
-from terrainest.physics.sensors import HallSensor, fault_mask, inject_faults, quantise
+from terrainest.physics.sensors import FAULT_KINDS, HallSensor, fault_mask, inject_faults, quantise
 from terrainest.physics.profiles import GroundProfile, ground_profile, path_profile
 from terrainest.physics.whisker import WhiskerRig, whisker_eigenfrequencies, whisker_real_time_factor
 from terrainest.physics.leg import HexapodLeg, leg_real_time_factor
@@ -30,6 +30,7 @@ __all__ = [
     "quantise",
     "inject_faults",
     "fault_mask",
+    "FAULT_KINDS",
     "GroundProfile",
     "ground_profile",
     "path_profile",

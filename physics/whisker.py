@@ -799,12 +799,16 @@ def _run_exudyn(p, tables, dt: float, n_steps: int, n_out: int,
         raise RuntimeError("the Exudyn solver did not converge on the whisker rig")
     times = data[0][:, 0]
     wanted = (tables["n_warm"] + sub * np.arange(n_out)) * dt
-    rows = np.clip(np.searchsorted(times, wanted - 0.25 * dt), 0, times.size - 1)
-    if not np.allclose(times[rows], wanted, rtol=0.0, atol=0.25 * dt):
-        raise RuntimeError(f"the solver's sensor output misses samples of the "
-                           f"{1 / (dt * sub):g} Hz grid ({times.size} rows)")
-    coords = np.column_stack([d[rows, 1] for d in data[:3]])
-    mount = data[3][rows, 1]
+    if times.size < 2 or times[0] > wanted[0] + 0.25 * dt or times[-1] < wanted[-1] - 0.25 * dt:
+        raise RuntimeError(f"the solver's sensor output does not cover the {1 / (dt * sub):g} Hz "
+                           f"grid ({times.size} rows from {times[0] if times.size else 0:g} s)")
+    # The solver may insert extra steps (it halves its step where Newton struggles, e.g. on
+    # hard impacts at speed), so the output is sampled onto the grid by time: exact where a
+    # step lands on a grid time, linear between the two neighbouring steps otherwise.
+    keep = np.concatenate([[True], np.diff(times) > 0])
+    times = times[keep]
+    coords = np.column_stack([np.interp(wanted, times, d[keep, 1]) for d in data[:3]])
+    mount = np.interp(wanted, times, data[3][keep, 1])
     if not (np.all(np.isfinite(coords)) and np.all(np.isfinite(mount))):
         raise RuntimeError("the whisker simulation produced non-finite values (NaN or inf); "
                            "reduce substeps' step size (increase substeps) or check the parameters")

@@ -280,6 +280,7 @@ PROTOCOLS = {
     "whisker-calibration": "terrainest.evaluation.whisker_calibration",
     "leg-calibration": "terrainest.evaluation.leg_calibration",
     "model": "terrainest.evaluation.model_eval",
+    "faults": "terrainest.evaluation.faults",
 }
 
 

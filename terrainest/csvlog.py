@@ -15,6 +15,7 @@ from terrainest.recording import Recording
 __all__ = ["read_csv"]
 
 _MAX_REPORTED = 5
+MAX_RESAMPLED = 1e9  # samples a resampled log may have
 
 
 def read_csv(
@@ -151,7 +152,11 @@ def read_csv(
     meta = {"source": str(path), "columns": header, "resampled": sample_rate is not None}
     if sample_rate is None:
         return Recording(t, signals, tuple(channels), lab, meta=meta)
-    n_out = int(math.floor((t[-1] - t[0]) * sample_rate + 1e-9)) + 1
+    span = (t[-1] - t[0]) * sample_rate
+    if span > MAX_RESAMPLED:
+        raise ValueError(f"sample_rate={sample_rate:g} Hz over {t[-1] - t[0]:g} s would give "
+                         f"{span:.3g} samples (limit {MAX_RESAMPLED:g}); choose a lower sample_rate")
+    n_out = int(math.floor(span + 1e-9)) + 1
     grid = t[0] + np.arange(n_out) / sample_rate
     out = np.empty((n_out, signals.shape[1]))
     for k in range(signals.shape[1]):

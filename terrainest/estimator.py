@@ -769,7 +769,8 @@ class TerrainEstimator:
             raise ValueError(f"step needs samples of every fitted sensor {list(self.sensor_names_)}, "
                              f"got {sorted(samples)}")
         chunk_s = None
-        for s in self.sensor_names_:
+        checked = {}
+        for s in self.sensor_names_:  # check every sensor before buffering any
             a = np.asarray(samples[s], dtype=float)
             if a.ndim == 1 and len(self.channels_[s]) == 1:
                 a = a[:, None]
@@ -784,6 +785,8 @@ class TerrainEstimator:
             elif abs(dur - chunk_s) > 0.5 / min(self.sample_rates_.values()):
                 raise ValueError("step needs the same stretch of time from every sensor "
                                  f"({chunk_s:.3f} s vs {dur:.3f} s)")
+            checked[s] = a
+        for s, a in checked.items():
             prev = self._stream.get(s)
             self._stream[s] = a if prev is None else np.concatenate([prev, a])
         results = []

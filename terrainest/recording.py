@@ -9,7 +9,7 @@ File format (``.npz``, read with ``allow_pickle=False``)
 ``t`` float64 (n,), ``signals`` float64 (n, n_channels), ``labels`` unicode (n,), and
 ``header``: a 0-d unicode array holding JSON with ``format`` (``"terrainest.recording"``),
 ``version``, ``channels``, ``sample_rate``, ``meta`` and ``sha256`` (a digest of the three
-arrays, so a truncated or edited file is refused).
+arrays and of the channels, rate and meta, so a truncated or edited file is refused).
 """
 
 from __future__ import annotations
@@ -29,7 +29,9 @@ import numpy as np
 __all__ = ["Recording", "load_recording", "FORMAT", "FORMAT_VERSION"]
 
 FORMAT = "terrainest.recording"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: Versions this release reads (version 1's digest did not cover the header fields).
+READABLE_VERSIONS = (1, 2)
 
 
 def _plain_meta(meta: Mapping[str, Any] | None) -> dict:
@@ -167,7 +169,12 @@ class Recording:
                         f"got dtype {labels.dtype}"
                     )
         if sample_rate is None:
-            sample_rate = 1.0 / float(np.median(np.diff(t))) if n > 1 else 1.0
+            spacing = float(np.median(np.diff(t))) if n > 1 else 1.0
+            with np.errstate(over="ignore", divide="ignore"):
+                sample_rate = 1.0 / spacing
+            if not math.isfinite(sample_rate):
+                raise ValueError(f"the time steps are too small (median spacing {spacing:.3g} s) "
+                                 "to infer a sample rate; give t in seconds or pass sample_rate")
         try:
             sample_rate = float(sample_rate)
         except (TypeError, ValueError):
@@ -365,7 +372,8 @@ class Recording:
             "channels": list(self._channels),
             "sample_rate": self._sample_rate,
             "meta": self._meta,
-            "sha256": _digest(self._t, self._signals, self._labels),
+            "sha256": _digest(self._t, self._signals, self._labels,
+                              header=_header_fields(self._channels, self._sample_rate, self._meta)),
         }
         arrays = {
             "t": self._t,
@@ -377,8 +385,15 @@ class Recording:
         return path
 
 
-def _digest(*arrays: np.ndarray) -> str:
+def _header_fields(channels: Any, sample_rate: Any, meta: Any) -> str:
+    return json.dumps({"channels": list(channels), "sample_rate": sample_rate, "meta": meta},
+                      sort_keys=True)
+
+
+def _digest(*arrays: np.ndarray, header: str | None = None) -> str:
     h = hashlib.sha256()
+    if header is not None:
+        h.update(header.encode())
     for a in arrays:
         a = np.ascontiguousarray(a)
         h.update(str(a.dtype.str).encode())
@@ -454,12 +469,18 @@ def load_recording(path: str | os.PathLike) -> Recording:
         ) from None
     if not isinstance(header, dict) or header.get("format") != FORMAT:
         raise ValueError(f"{path} is not a terrainest recording (format tag missing or foreign)")
-    if header.get("version") != FORMAT_VERSION:
+    version = header.get("version")
+    if version not in READABLE_VERSIONS:
         raise ValueError(
-            f"{path} has recording format version {header.get('version')}; this terrainest "
-            f"reads version {FORMAT_VERSION}"
+            f"{path} has recording format version {version}; this terrainest "
+            f"reads versions {list(READABLE_VERSIONS)}"
         )
-    if header.get("sha256") != _digest(t, signals, labels):
+    try:
+        fields = None if version == 1 else _header_fields(header["channels"], header["sample_rate"],
+                                                           header.get("meta", {}))
+    except (KeyError, TypeError):
+        raise ValueError(f"{path} is corrupted: its header lacks channels or sample_rate") from None
+    if header.get("sha256") != _digest(t, signals, labels, header=fields):
         raise ValueError(f"{path} is corrupted: its checksum does not match its contents")
     return Recording(
         t, signals, tuple(header["channels"]), labels,

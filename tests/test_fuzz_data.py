@@ -238,9 +238,6 @@ def test_load_recording_refuses_foreign_and_future_files(tmp_path, saved_bytes):
         load_recording(tmp_path / "absent.npz")
 
 
-@pytest.mark.xfail(strict=True, reason="load_recording: the sha256 digest covers t, signals and labels "
-                   "only, so a consistently re-packed file with an edited header (sample_rate, "
-                   "channels, meta) loads silently; the digest should cover the header fields too")
 def test_load_recording_refuses_an_edited_header(tmp_path, saved_bytes):
     _, blob = saved_bytes
     path = tmp_path / "edited.npz"
@@ -373,9 +370,6 @@ def test_read_csv_refuses_absurd_sample_rates(tmp_path, rate):
         read_csv(path, sample_rate=rate)
 
 
-@pytest.mark.xfail(strict=True, reason="read_csv(sample_rate=...) does not bound the resampled length: "
-                   "a huge rate tries to allocate (t[-1]-t[0])*rate samples (MemoryError or hang) "
-                   "instead of a ValueError naming sample_rate")
 def test_read_csv_refuses_a_resampled_grid_too_large(tmp_path):
     path = tmp_path / "ok.csv"
     path.write_text("time,a\n0,1\n1000,2\n")
@@ -383,9 +377,6 @@ def test_read_csv_refuses_a_resampled_grid_too_large(tmp_path):
         read_csv(path, sample_rate=1e15)
 
 
-@pytest.mark.xfail(strict=True, reason="Recording: time steps below ~1e-308 s make the inferred rate "
-                   "1 / median(dt) overflow, and the error blames sample_rate ('got inf') although "
-                   "none was given; it should say the time steps are too small")
 def test_subnormal_time_steps_are_blamed_on_the_time_axis():
     with pytest.raises(ValueError, match="time step|spacing"):
         Recording([0.0, 1e-320], [[1.0], [2.0]], ("a",))

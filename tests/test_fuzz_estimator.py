@@ -207,11 +207,6 @@ def test_step_refuses_bad_samples(est, problem, m):
         est.step(bad)
 
 
-@pytest.mark.xfail(strict=True, reason="TerrainEstimator.step appends each sensor's samples to its "
-                   "stream buffer while validating, so a call refused because of a later sensor "
-                   "(here motor with +/-inf or the wrong duration) leaves the earlier sensor's "
-                   "samples buffered: the streams are misaligned from then on. Validate every "
-                   "sensor first, then append")
 def test_a_refused_step_leaves_the_streams_alone(est):
     recs = course(3)
     first, second = _chunks(recs, [6.0, 6.0])

@@ -262,10 +262,7 @@ def test_filter_construction_refuses_bad_arguments(k, new, data):
         TerrainFilter(names, new_terrain=new, p_stay=p)
 
 
-# -- bugs found by fuzzing (the lead fixes the library; these fail until then) -----------------
-@pytest.mark.xfail(strict=True, reason="TerrainFilter.update: `x - x.max()` overflows (RuntimeWarning, "
-                   "an error under the project's warning filter) when finite log-likelihoods span "
-                   "more than ~1.8e308; the result would be right with np.errstate(over='ignore')")
+# -- bugs found by fuzzing, fixed: these keep them fixed ---------------------------------------
 def test_update_with_a_spread_beyond_float_range():
     f = TerrainFilter(["a", "b"])
     f.update([1e308, -1e308, 0.0])
@@ -273,8 +270,6 @@ def test_update_with_a_spread_beyond_float_range():
     assert f.map == "a"
 
 
-@pytest.mark.xfail(strict=True, reason="floor_loglik: `L - max(L)` overflows (RuntimeWarning, an error "
-                   "under the project's warning filter) for finite rows spanning more than ~1.8e308")
 def test_floor_with_a_spread_beyond_float_range():
     out = floor_loglik(np.array([[1e308, -1e308, 0.0]]), 0.05)
     assert np.all(np.isfinite(out))

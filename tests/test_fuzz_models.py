@@ -319,17 +319,11 @@ def test_saved_spectral_model_predicts_identically(fitted, reloaded, X):
     np.testing.assert_array_equal(b.predict_proba(X), a.predict_proba(X))
 
 
-# -- bugs found by fuzzing (the lead fixes the library; these fail until then) -----------------
+# -- bugs found by fuzzing, fixed: these keep them fixed ---------------------------------------
 HUGE = 1e200  # finite input; the computations overflow
 
 
 @pytest.mark.parametrize("name", ["eigen", "novelty", "semisupervised", "spectral", "forward"])
-@pytest.mark.xfail(strict=True, reason="finite windows of amplitude ~1e200 overflow inside the model: "
-                   "RuntimeWarning 'overflow encountered in matmul/square' (an error under the "
-                   "project's warning filter); with warnings ignored eigen/novelty/semisupervised "
-                   "raise numpy LinAlgError 'Eigenvalues did not converge', spectral a scikit-learn "
-                   "'Input X contains infinity', forward returns all-NaN probability rows. Expected: "
-                   "a ValueError saying the values are too large (or a finite result)")
 def test_huge_finite_amplitudes(fitted, name):
     models, X, _ = fitted
     try:
@@ -341,9 +335,6 @@ def test_huge_finite_amplitudes(fitted, name):
         assert np.all(np.isfinite(P))
 
 
-@pytest.mark.xfail(strict=True, reason="spectral_features (_fill_nan) calls np.nanmean on an all-NaN "
-                   "channel, warning 'Mean of empty slice' (RuntimeWarning, an error under the "
-                   "project's warning filter) although the docstring promises 0 for such channels")
 def test_spectral_on_a_dead_channel(fitted):
     models, X, _ = fitted
     bad = X[:2].copy()
@@ -352,9 +343,6 @@ def test_spectral_on_a_dead_channel(fitted):
     assert np.all(np.isfinite(P))
 
 
-@pytest.mark.xfail(strict=True, reason="SpectralFeatureClassifier.predict on windows shorter than the "
-                   "training windows fails inside scikit-learn ('X has 12 features, but StandardScaler "
-                   "is expecting 27'); the message should name the window length")
 def test_spectral_on_short_windows(fitted):
     models, X, _ = fitted
     with pytest.raises(ValueError, match="length"):
@@ -363,9 +351,6 @@ def test_spectral_on_short_windows(fitted):
 
 @pytest.mark.parametrize("name", ["eigen", "novelty", "semisupervised"])
 @pytest.mark.parametrize("ddof", [-1, 2.5, L])
-@pytest.mark.xfail(strict=True, reason="ddof is not validated: -1 and 2.5 are accepted silently, and a "
-                   "ddof >= the window length gives 'X window 0 has too few complete samples', "
-                   "blaming the data instead of naming ddof")
 def test_absurd_ddof_is_refused_naming_it(fitted, name, ddof):
     _, X, y = fitted
     with pytest.raises(ValueError, match="ddof"):

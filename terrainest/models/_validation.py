@@ -6,7 +6,11 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["check_panel", "check_labels"]
+__all__ = ["check_panel", "check_labels", "MAX_MAGNITUDE"]
+
+#: Largest signal magnitude the models accept: its square (in covariances and power spectra)
+#: must stay far from the float range (about 1.8e308).
+MAX_MAGNITUDE = 1e100
 
 
 def check_panel(
@@ -54,6 +58,13 @@ def check_panel(
         )
     if np.isinf(X).any():
         raise ValueError(f"{name} contains infinite values; mark lost samples with NaN")
+    with np.errstate(invalid="ignore"):
+        peak = np.nanmax(np.abs(X)) if not np.isnan(X).all() else 0.0
+    if peak > MAX_MAGNITUDE:
+        raise ValueError(
+            f"{name} has values of magnitude {peak:.3g}, too large for the covariance and "
+            f"spectral computations (limit {MAX_MAGNITUDE:g}); rescale the signals to SI units"
+        )
     if not allow_nan and np.isnan(X).any():
         raise ValueError(f"{name} contains NaN; this model needs complete windows")
     return X

@@ -170,6 +170,11 @@ def _panel_features(X: np.ndarray, ddof: int = 1, log_floor: float | None = None
 
     With `log_floor`, the eigenvalue columns are ``log(lambda + log_floor)``.
     """
+    if isinstance(ddof, (bool, np.bool_)) or not isinstance(ddof, (int, np.integer)) or ddof < 0:
+        raise ValueError(f"ddof must be a non-negative integer, got {ddof!r}")
+    if ddof >= X.shape[2]:
+        raise ValueError(f"ddof={ddof} leaves no degrees of freedom in windows of {X.shape[2]} "
+                         "samples; use a smaller ddof (default 1)")
     n_w, c, n = X.shape
     nan = np.isnan(X)
     if nan.any():

@@ -24,12 +24,13 @@ __all__ = ["spectral_features", "SpectralFeatureClassifier"]
 
 def _fill_nan(X: np.ndarray) -> np.ndarray:
     """Replace NaN samples by the channel's window mean (0 for an all-NaN channel)."""
-    if not np.isnan(X).any():
+    lost = np.isnan(X)
+    if not lost.any():
         return X
-    with np.errstate(invalid="ignore"):
-        mean = np.nanmean(np.where(np.isnan(X), np.nan, X), axis=2, keepdims=True)
-    mean = np.where(np.isfinite(mean), mean, 0.0)
-    return np.where(np.isnan(X), mean, X)
+    count = (~lost).sum(axis=2, keepdims=True)
+    total = np.where(lost, 0.0, X).sum(axis=2, keepdims=True)
+    mean = np.divide(total, count, out=np.zeros_like(total), where=count > 0)
+    return np.where(lost, mean, X)
 
 
 def spectral_features(X: Any, *, n_bands: int = 24, correlations: bool = True) -> np.ndarray:
@@ -123,6 +124,7 @@ class SpectralFeatureClassifier(ClassifierMixin, BaseEstimator):
         if self.classes_.size < 2:
             raise ValueError("fit needs windows of at least two terrains")
         self.n_channels_ = X.shape[1]
+        self.length_ = X.shape[2]
         F = self._features(X)
         self.scaler_ = StandardScaler().fit(F)
         self.readout_ = LogisticRegression(C=self.C, max_iter=self.max_iter).fit(
@@ -133,7 +135,11 @@ class SpectralFeatureClassifier(ClassifierMixin, BaseEstimator):
     def _check_fitted(self, X: Any) -> np.ndarray:
         if not hasattr(self, "readout_"):
             raise ValueError("this SpectralFeatureClassifier is not fitted; call fit first")
-        return check_panel(X, n_channels=self.n_channels_, allow_nan=True)
+        X = check_panel(X, n_channels=self.n_channels_, allow_nan=True)
+        if X.shape[2] != self.length_:
+            raise ValueError(f"X has windows of length {X.shape[2]} samples but the model was "
+                             f"fitted on windows of length {self.length_}")
+        return X
 
     def predict_proba(self, X: Any) -> np.ndarray:
         """Class probabilities, shape (n_windows, n_classes), columns in `classes_` order."""

@@ -316,3 +316,13 @@ def test_progress_callback_reports_and_changes_nothing():
         b = rig.simulate(terrain, duration=3.0, random_state=2, progress=calls.append)
         assert a == b
         assert 50 <= len(calls) <= 101 and calls == sorted(calls) and 0.95 <= calls[-1] <= 1.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("speed, terrain", [(0.5, "cobblestone"), (0.4, "grass")])
+def test_long_fast_runs_keep_the_output_grid(speed, terrain):
+    """The solver halves its step on hard impacts at speed; the 100 Hz grid must survive."""
+    from terrainest.physics import WhiskerRig
+
+    rec = WhiskerRig(speed=speed).simulate(terrain, duration=300.0, random_state=11)
+    assert rec.n_samples == 30000 and np.isfinite(rec.signals).all()
