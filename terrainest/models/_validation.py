@@ -56,10 +56,12 @@ def check_panel(
         raise ValueError(
             f"{name} has {X.shape[1]} channel(s) but the model was fitted on {n_channels}"
         )
-    if np.isinf(X).any():
-        raise ValueError(f"{name} contains infinite values; mark lost samples with NaN")
-    with np.errstate(invalid="ignore"):
-        peak = np.nanmax(np.abs(X)) if not np.isnan(X).all() else 0.0
+    peak = float(np.abs(X).max())  # NaN if any sample is lost, inf if any is infinite
+    if peak != peak or peak == np.inf:
+        if np.isinf(X).any():
+            raise ValueError(f"{name} contains infinite values; mark lost samples with NaN")
+        finite = X[~np.isnan(X)]
+        peak = float(np.abs(finite).max()) if finite.size else 0.0
     if peak > MAX_MAGNITUDE:
         raise ValueError(
             f"{name} has values of magnitude {peak:.3g}, too large for the covariance and "
