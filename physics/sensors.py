@@ -125,13 +125,15 @@ def _stop_time(t: np.ndarray, stop: int, fs: float) -> float:
     return float(t[stop]) if stop < t.size else float(t[-1] + 1.0 / fs)
 
 
-def _place_runs(rng: np.random.Generator, n: int, target: int, lo: int, hi: int) -> np.ndarray:
+def _place_runs(rng: np.random.Generator, n: int, target: int, lo: int, hi: int,
+                draw_length: Any = None) -> np.ndarray:
     """Boolean mask (n,) with exactly `target` True samples, in runs of `lo`-`hi` samples at
-    random places (runs may touch; the last one is shortened to hit `target`)."""
+    random places (runs may touch; the last one is shortened to hit `target`). `draw_length`,
+    when given, draws a run's length in samples instead (keeping a fault kind's own stream)."""
     mask = np.zeros(n, dtype=bool)
     count = 0
     while count < target:
-        length = int(rng.integers(lo, hi + 1))
+        length = int(draw_length()) if draw_length is not None else int(rng.integers(lo, hi + 1))
         length = max(1, min(length, n))
         start = int(rng.integers(0, n - length + 1))
         new = ~mask[start:start + length]
@@ -312,24 +314,8 @@ def inject_faults(
 
     if dropout > 0:
         target = int(round(dropout * n))
-        lost = np.zeros(n, dtype=bool)
-        count = 0
-        while count < target:
-            length = int(round(rng_drop.uniform(lo, hi) * fs))
-            length = max(1, min(length, n))
-            start = int(rng_drop.integers(0, n - length + 1))
-            new = ~lost[start:start + length]
-            extra = int(new.sum())
-            if extra == 0:
-                continue
-            if count + extra > target:
-                # shorten this gap so that exactly `target` samples are lost
-                keep = np.flatnonzero(new)[: target - count]
-                stop = start + int(keep[-1]) + 1
-            else:
-                stop = start + length
-            lost[start:stop] = True
-            count = int(lost.sum())
+        lost = _place_runs(rng_drop, n, target, 0, 0,
+                           draw_length=lambda: round(rng_drop.uniform(lo, hi) * fs))
         signals[lost] = np.nan
         for a, b in _runs(lost):
             faults.append({"kind": "dropout", "start": float(t[a]), "stop": _stop_time(t, int(b), fs)})
