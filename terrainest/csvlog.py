@@ -65,6 +65,8 @@ def read_csv(
     if label is not None and terrain is not None:
         raise ValueError("give either label (a column name) or terrain (one name for all rows), not both")
     if sample_rate is not None:
+        if isinstance(sample_rate, (str, bytes, bool)):
+            raise ValueError(f"sample_rate must be a number in Hz, got {sample_rate!r}")
         try:
             sample_rate = float(sample_rate)
         except (TypeError, ValueError):

@@ -176,6 +176,8 @@ class Recording:
                 raise ValueError(f"the time steps are too small (median spacing {spacing:.3g} s) "
                                  "to infer a sample rate; give t in seconds or pass sample_rate")
         try:
+            if isinstance(sample_rate, (str, bytes, bool)):
+                raise TypeError
             sample_rate = float(sample_rate)
         except (TypeError, ValueError):
             raise ValueError(f"sample_rate must be a number in Hz, got {sample_rate!r}") from None

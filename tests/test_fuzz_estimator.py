@@ -9,6 +9,8 @@ was wrong, and a refused call leaves the estimator's state alone. Bounded, deran
 
 from __future__ import annotations
 
+import os
+
 import math
 
 import numpy as np
@@ -19,7 +21,12 @@ from hypothesis import strategies as st
 from terrainest import Recording, SpectralFeatureClassifier, TerrainEstimator
 from terrainest.physics.sensors import inject_faults
 
-FUZZ = settings(max_examples=30, deadline=None, derandomize=True, database=None)
+def fuzz_examples(default: int) -> int:
+    """Examples per property; ``$TERRAINEST_FUZZ_SCALE`` multiplies them (CI's deeper run)."""
+    return max(1, round(default * float(os.environ.get("TERRAINEST_FUZZ_SCALE", "1"))))
+
+
+FUZZ = settings(max_examples=fuzz_examples(30), deadline=None, derandomize=True, database=None)
 
 TERRAINS = ("floor", "sand", "grass")
 RATES = {"imu": 50.0, "motor": 100.0}
@@ -161,7 +168,7 @@ def _chunks(recs, sizes_s):
     return out
 
 
-@settings(FUZZ, max_examples=15)
+@settings(FUZZ, max_examples=fuzz_examples(15))
 @given(seed=st.integers(0, 50), sizes=st.lists(st.sampled_from([0.02, 0.1, 0.5, 1.0, 1.5, 3.0]),
                                                 min_size=1, max_size=12),
        lost=st.booleans())

@@ -7,6 +7,8 @@ derandomised, so the run is deterministic and fast.
 
 from __future__ import annotations
 
+import os
+
 import math
 
 import numpy as np
@@ -24,7 +26,12 @@ from terrainest.filters import (
     temper,
 )
 
-FUZZ = settings(max_examples=50, deadline=None, derandomize=True, database=None)
+def fuzz_examples(default: int) -> int:
+    """Examples per property; ``$TERRAINEST_FUZZ_SCALE`` multiplies them (CI's deeper run)."""
+    return max(1, round(default * float(os.environ.get("TERRAINEST_FUZZ_SCALE", "1"))))
+
+
+FUZZ = settings(max_examples=fuzz_examples(50), deadline=None, derandomize=True, database=None)
 
 # Log-likelihood entries: moderate and huge finite values and -inf (a ruled-out hypothesis).
 # Spreads beyond ~1.8e308 overflow `x - max(x)`; that case has its own test below.

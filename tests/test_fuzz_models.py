@@ -9,6 +9,8 @@ invalid one a ValueError/TypeError whose message names the problem. Bounded, der
 
 from __future__ import annotations
 
+import os
+
 import math
 
 import numpy as np
@@ -28,7 +30,12 @@ from terrainest import (
     StdDevClassifier,
 )
 
-FUZZ = settings(max_examples=30, deadline=None, derandomize=True, database=None)
+def fuzz_examples(default: int) -> int:
+    """Examples per property; ``$TERRAINEST_FUZZ_SCALE`` multiplies them (CI's deeper run)."""
+    return max(1, round(default * float(os.environ.get("TERRAINEST_FUZZ_SCALE", "1"))))
+
+
+FUZZ = settings(max_examples=fuzz_examples(30), deadline=None, derandomize=True, database=None)
 
 C, L = 3, 40  # channels and window length of the training panels
 
@@ -302,7 +309,7 @@ def reloaded(fitted, tmp_path_factory):
 
 
 @pytest.mark.parametrize("name", [n for n in NAMES if n != "spectral"])
-@settings(FUZZ, max_examples=10)
+@settings(FUZZ, max_examples=fuzz_examples(10))
 @given(X=panels(max_exp=6))
 def test_saved_models_predict_identically(fitted, reloaded, name, X):
     a, b = fitted[0][name], reloaded[name]
@@ -312,7 +319,7 @@ def test_saved_models_predict_identically(fitted, reloaded, name, X):
         np.testing.assert_array_equal(b.predict_proba(X), a.predict_proba(X))
 
 
-@settings(FUZZ, max_examples=10)
+@settings(FUZZ, max_examples=fuzz_examples(10))
 @given(X=panels(max_exp=6, allow_empty_windows=False))
 def test_saved_spectral_model_predicts_identically(fitted, reloaded, X):
     a, b = fitted[0]["spectral"], reloaded["spectral"]
