@@ -45,7 +45,7 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
         known: Sequence[str] | None = None, train_seconds: float | None = None,
         n_courses: int | None = None, course_seconds: float | None = None,
         dropout: float = 0.2, bumps: float = 0.2, settle: float = 3.0,
-        progress: bool = False) -> dict[str, Any]:
+        hop: float | None = None, progress: bool = False) -> dict[str, Any]:
     """Run the filter study; returns plain JSON-ready numbers per condition."""
     from terrainest.estimator import TerrainEstimator
     from terrainest.evaluation.common import (random_course, simulate_course, switch_latencies,
@@ -64,7 +64,7 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
     course_seconds = course_seconds or (90.0 if quick else 180.0)
     rng = as_generator(seed)
     train = training_recordings(known, seconds=train_seconds, seeds=(1000 + seed,), progress=progress)
-    est = TerrainEstimator(auto_label=False, random_state=int(rng.integers(2**31)))
+    est = TerrainEstimator(auto_label=False, hop=hop, random_state=int(rng.integers(2**31)))
     est.fit(train)
     conditions = {"clean": (0.0, 0.0, False), "dropout": (dropout, 0.0, False),
                   "bumps": (0.0, bumps, False), "both": (dropout, bumps, False),
@@ -124,5 +124,5 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
     results["setup"] = {"known": list(known), "novel": novel, "train_seconds": train_seconds,
                         "courses_per_condition": n_courses, "course_seconds": course_seconds,
                         "dropout": dropout, "bumps_per_s": bumps, "settle_s": settle, "seed": seed,
-                        "window_s": est.window, "fusion_weights": est.fusion_weights_}
+                        "window_s": est.window, "hop_s": est._step, "fusion_weights": est.fusion_weights_}
     return results
