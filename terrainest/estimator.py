@@ -148,7 +148,9 @@ class TerrainEstimator:
     window : float
         Window length in s (seed B: 1.5 s).
     hop : float, optional
-        Time between window starts in s; default `window` (no overlap).
+        Time between window starts in s; default half the window (50% overlap: twice the
+        updates for the same window length, which halves the switch latency and measured better
+        under sensor loss and bumps in the ``filter`` protocol than no overlap).
     new_terrain : bool
         Keep a "new terrain" hypothesis.
     expected_duration : float
@@ -225,7 +227,7 @@ class TerrainEstimator:
 
     @property
     def _step(self) -> float:
-        return float(self.hop if self.hop is not None else self.window)
+        return float(self.hop if self.hop is not None else 0.5 * self.window)
 
     def _sensor_specs(self) -> dict[str, Any]:
         sensors = _default_sensors() if self.sensors is None else dict(self.sensors)
@@ -432,6 +434,8 @@ class TerrainEstimator:
         self._last_map: str | None = None
         self._stream: dict[str, np.ndarray] = {}
         self._history: dict[str, np.ndarray] = {}
+        self._dropped: dict[str, int] = {}
+        self._n_windows = 0
         return self
 
     @property
@@ -791,19 +795,32 @@ class TerrainEstimator:
             self._stream[s] = a if prev is None else np.concatenate([prev, a])
         results = []
         lengths = {s: max(1, int(round(self.window * fs))) for s, fs in self.sample_rates_.items()}
-        hops = {s: max(1, int(round(self._step * fs))) for s, fs in self.sample_rates_.items()}
         leads = {s: int(round(LEAD_IN * fs)) for s, fs in self.sample_rates_.items()}
         for s in self.sensor_names_:
             if s not in self._history:
                 self._history[s] = np.full((leads[s], len(self.channels_[s])), np.nan)
-        while all(self._stream[s].shape[0] >= lengths[s] for s in self.sensor_names_):
-            panel = {s: self._stream[s][: lengths[s]].T[None] for s in self.sensor_names_}
-            ext = {s: np.concatenate([self._history[s], self._stream[s][: lengths[s]]]).T[None]
-                   for s in self.sensor_names_ if s in self.observers_}
+                self._dropped[s] = 0
+
+        def start(s: str, k: int) -> int:  # sample index of window k's start, as `run` places it
+            return int(np.ceil(k * self._step * self.sample_rates_[s] - 1e-9))
+
+        while all(self._stream[s].shape[0] >= start(s, self._n_windows) - self._dropped[s] + lengths[s]
+                  for s in self.sensor_names_):
+            k = self._n_windows
+            a = {s: start(s, k) - self._dropped[s] for s in self.sensor_names_}
+            panel = {s: self._stream[s][a[s]: a[s] + lengths[s]].T[None] for s in self.sensor_names_}
+            ext = {}
+            for s in self.sensor_names_:
+                if s in self.observers_:
+                    joined = np.concatenate([self._history[s], self._stream[s][: a[s] + lengths[s]]])
+                    ext[s] = joined[joined.shape[0] - leads[s] - lengths[s]:].T[None]
             total, _, _ = self._combine(self._measure(panel, ext), 0)
             results.append(self._advance(total, {s: panel[s][0] for s in panel}))
+            self._n_windows += 1
             for s in self.sensor_names_:  # keep the lead-in, drop what no later window needs
-                joined = np.concatenate([self._history[s], self._stream[s][: hops[s]]])
+                drop = start(s, self._n_windows) - self._dropped[s]
+                joined = np.concatenate([self._history[s], self._stream[s][:drop]])
                 self._history[s] = joined[joined.shape[0] - leads[s]:]
-                self._stream[s] = self._stream[s][hops[s]:]
+                self._stream[s] = self._stream[s][drop:]
+                self._dropped[s] += drop
         return results

@@ -60,11 +60,11 @@ def test_run_tracks_switches_and_is_a_distribution(fitted):
     course = [("a", 12.0), ("b", 12.0), ("c", 12.0)]
     trace = fitted.run(course_recordings(course, 100))
     assert isinstance(trace, BeliefTrace)
-    assert trace.probs.shape == (36, 4)
+    assert trace.probs.shape == (71, 4)  # 1 s windows, default hop 0.5 s
     np.testing.assert_allclose(trace.probs.sum(axis=1), 1.0, atol=1e-9)
     assert np.all(np.isfinite(trace.probs)) and np.all(trace.probs >= 0)
     assert trace.accuracy(settle=3.0) >= 0.95
-    assert trace.t[0] == pytest.approx(1.0) and np.all(np.diff(trace.t) == pytest.approx(1.0))
+    assert trace.t[0] == pytest.approx(1.0) and np.all(np.diff(trace.t) == pytest.approx(0.5))
     assert set(trace.sensor_probs) == {"s1", "s2"}
 
 
