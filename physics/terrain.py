@@ -39,7 +39,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Iterable, Iterator, Mapping
 
 __all__ = [
     "Terrain",
@@ -475,8 +475,3 @@ class Course:
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ValueError(f"{path} is not a JSON course description: {exc}") from None
         return cls.from_dict(data)
-
-
-def terrain_names(terrains: Sequence["Terrain | str"]) -> list[str]:
-    """Names of `terrains` (validated against the catalogue when given as names)."""
-    return [get_terrain(t).name for t in terrains]

@@ -583,7 +583,6 @@ def _static_state(p, ch, veh, law, h_tip, h_front, h_rear) -> np.ndarray:
     """
     from scipy.optimize import brentq
 
-    n = ch["m"].size
     kt = p["tyre_stiffness"]
     weight_below = GRAVITY * np.cumsum(ch["m"][::-1])[::-1]
     k_v = veh["K"] + np.diag([0.0, 0.0, kt, kt])

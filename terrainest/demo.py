@@ -163,7 +163,7 @@ def run_demo(out: "str | Path" = "terrainest-demo", *, quick: bool = False, seed
     semi, sup = cm["semi_supervised"], cm["supervised"]
     plot_confusion(100 * np.asarray(semi["matrix"]), semi["rows"], semi["cols"],
                    out / "seed_b_confusion_semi.png",
-                   title=f"seed B Fig. 8a: semi-supervised, carpet unknown")
+                   title="seed B Fig. 8a: semi-supervised, carpet unknown")
     plot_confusion(100 * np.asarray(sup["matrix"]), sup["labels"], sup["labels"],
                    out / "seed_b_confusion_supervised.png",
                    title="seed B Fig. 8b: supervised on six terrains")

@@ -26,7 +26,6 @@ from typing import Any
 import numpy as np
 from scipy import stats
 from sklearn.base import clone
-from sklearn.linear_model import LogisticRegression
 from sklearn.preprocessing import StandardScaler
 
 from terrainest._rng import as_generator
@@ -66,36 +65,19 @@ def fill_gaps(X: np.ndarray) -> np.ndarray:
     return out
 
 
-def _logsumexp(a: np.ndarray, axis: int) -> np.ndarray:
-    m = np.max(a, axis=axis, keepdims=True)
-    return (m + np.log(np.sum(np.exp(a - m), axis=axis, keepdims=True))).squeeze(axis)
-
-
 class _Gaussians:
-    """Per-class Gaussians (Ledoit-Wolf shrinkage plus a ridge) in a feature space."""
+    """Per-class means and precisions (correlations shrunk, plus a ridge) in a feature space."""
 
     def __init__(self, Z: np.ndarray, y: np.ndarray, classes: np.ndarray, ridge: float) -> None:
         d = Z.shape[1]
-        self.means, self.precisions, self.logdets, self.log_prior = [], [], [], []
+        means, precisions = [], []
         for k in classes:
             Zk = Z[y == k]
-            mean = Zk.mean(axis=0)
             cov = regularised_covariance(Zk, ridge=ridge) if Zk.shape[0] > 1 else np.eye(d)
-            sign, logdet = np.linalg.slogdet(cov)
-            self.means.append(mean)
-            self.precisions.append(np.linalg.inv(cov))
-            self.logdets.append(logdet)
-            self.log_prior.append(np.log(np.mean(y == k)))
-        self.means = np.array(self.means)
-        self.precisions = np.array(self.precisions)
-        self.logdets = np.array(self.logdets)
-        self.log_prior = np.array(self.log_prior)
-        self.d = d
-
-    def log_densities(self, Z: np.ndarray) -> np.ndarray:
-        diff = Z[:, None, :] - self.means[None, :, :]
-        m2 = np.einsum("nkd,kde,nke->nk", diff, self.precisions, diff)
-        return -0.5 * (m2 + self.logdets[None, :] + self.d * np.log(2 * np.pi))
+            means.append(Zk.mean(axis=0))
+            precisions.append(np.linalg.inv(cov))
+        self.means = np.array(means)
+        self.precisions = np.array(precisions)
 
     def sq_distances(self, Z: np.ndarray) -> np.ndarray:
         """Squared Mahalanobis distance of every row to every class, shape (n, K)."""
