@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from terrainest._rng import as_generator
-from terrainest.recording import Recording
+from terrainest.recording import Recording, true_runs
 
 __all__ = ["HallSensor", "quantise", "inject_faults", "fault_mask", "FAULT_KINDS"]
 
@@ -157,12 +157,6 @@ def _channel_sd(signals: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(start, stop) index pairs of the True runs of a boolean mask (stop exclusive)."""
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
-
-
 def inject_faults(
     recording: Recording,
     *,
@@ -293,7 +287,7 @@ def inject_faults(
             target = int(round(stuck * n))
             for c, name in enumerate(recording.channels):
                 mask = _place_runs(rng_stuck, n, target, run_lo, run_hi)
-                for a, b in _runs(mask):
+                for a, b in true_runs(mask):
                     signals[a:b, c] = signals[a - 1, c] if a > 0 else signals[a, c]
                     faults.append({"kind": "stuck", "start": float(t[a]), "stop": _stop_time(t, b, fs),
                                    "channel": name})
@@ -306,7 +300,7 @@ def inject_faults(
             highs = np.where(finite, np.where(ok, clean, -np.inf).max(axis=0), 0.0)
             for c, name in enumerate(recording.channels):
                 mask = _place_runs(rng_flat, n, target, run_lo, run_hi)
-                for a, b in _runs(mask):
+                for a, b in true_runs(mask):
                     value = float(lows[c] if rng_flat.random() < 0.5 else highs[c])
                     signals[a:b, c] = value
                     faults.append({"kind": "flatline", "start": float(t[a]), "stop": _stop_time(t, b, fs),
@@ -317,7 +311,7 @@ def inject_faults(
         lost = _place_runs(rng_drop, n, target, 0, 0,
                            draw_length=lambda: round(rng_drop.uniform(lo, hi) * fs))
         signals[lost] = np.nan
-        for a, b in _runs(lost):
+        for a, b in true_runs(lost):
             faults.append({"kind": "dropout", "start": float(t[a]), "stop": _stop_time(t, int(b), fs)})
 
     meta = recording.meta

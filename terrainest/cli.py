@@ -64,15 +64,12 @@ def _cmd_terrains(args: argparse.Namespace) -> int:
 
 
 # -- inspect ----------------------------------------------------------------------------------
-def _nan_runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
-
-
 def summarise_recording(rec: Any) -> dict[str, Any]:
     """A plain-JSON summary of a recording (duration, channels, rate, labels, NaN runs)."""
     lost = np.isnan(rec.signals).any(axis=1)
-    runs = _nan_runs(lost)
+    from terrainest.recording import true_runs
+
+    runs = true_runs(lost)
     labels, counts = np.unique(rec.labels, return_counts=True)
     with np.errstate(all="ignore"):
         stats = {

@@ -17,13 +17,12 @@ import hashlib
 import importlib
 import json
 import os
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from terrainest.recording import atomic_savez
+from terrainest.recording import atomic_savez, read_npz
 
 __all__ = ["save_model", "load_model", "MODEL_FORMAT", "MODEL_VERSION", "ALLOWED_CLASSES"]
 
@@ -247,23 +246,15 @@ def load_model(path: "str | os.PathLike") -> Any:
         mismatch), has another format version, or names a class terrainest does not load.
     """
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"no such model file: {path}")
+    data = read_npz(path, "model file")
+    if "__header__" not in data or "__model__" not in data:
+        raise ValueError(f"{path} is not a terrainest model file (no model description)")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            if "__header__" not in data.files or "__model__" not in data.files:
-                raise ValueError("not a terrainest model file (no model description)")
-            header = json.loads(str(data["__header__"][()]))
-            tree_text = str(data["__model__"][()])
-            arrays = {k: data[k] for k in data.files if k not in ("__header__", "__model__")}
-    except ValueError as exc:
-        reason = "not an .npz archive of plain arrays" if "pickle" in str(exc) else str(exc)
-        raise ValueError(f"{path} is not a terrainest model file or is corrupted ({reason})") from None
-    except (zipfile.BadZipFile, OSError, KeyError, EOFError) as exc:
-        raise ValueError(
-            f"{path} is not a terrainest model file or is corrupted/truncated "
-            f"({type(exc).__name__}: {exc})"
-        ) from None
+        header = json.loads(str(data["__header__"][()]))
+    except (json.JSONDecodeError, ValueError):
+        raise ValueError(f"{path} is not a terrainest model file or is corrupted (header)") from None
+    tree_text = str(data["__model__"][()])
+    arrays = {k: v for k, v in data.items() if k not in ("__header__", "__model__")}
     if not isinstance(header, dict) or header.get("format") != MODEL_FORMAT:
         raise ValueError(f"{path} is not a terrainest model file (foreign format)")
     if header.get("version") != MODEL_VERSION:

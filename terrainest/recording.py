@@ -436,6 +436,31 @@ def atomic_savez(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> N
         raise
 
 
+def read_npz(path: Path, kind: str) -> dict[str, np.ndarray]:
+    """All arrays of an ``.npz`` file, read with ``allow_pickle=False``.
+
+    Raises FileNotFoundError for a missing file and ValueError ("not a terrainest `kind` or is
+    corrupted") for anything that is not a readable archive of plain arrays.
+    """
+    if not path.exists():
+        raise FileNotFoundError(f"no such {kind} file: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except ValueError as exc:
+        reason = "not an .npz archive of plain arrays" if "pickle" in str(exc) else str(exc)
+        raise ValueError(f"{path} is not a terrainest {kind} or is corrupted ({reason})") from None
+    except (zipfile.BadZipFile, OSError, KeyError, EOFError) as exc:
+        raise ValueError(f"{path} is not a terrainest {kind} or is corrupted/truncated "
+                         f"({type(exc).__name__}: {exc})") from None
+
+
+def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) index pairs of the True runs of a boolean mask (stop exclusive)."""
+    edges = np.diff(np.concatenate([[0], np.asarray(mask).astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
+
+
 def load_recording(path: str | os.PathLike) -> Recording:
     """Read a recording written by `Recording.save`.
 
@@ -448,27 +473,16 @@ def load_recording(path: str | os.PathLike) -> Recording:
         (its checksum does not match).
     """
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"no such recording file: {path}")
+    data = read_npz(path, "recording")
+    needed = {"t", "signals", "labels", "header"}
+    if not needed <= set(data):
+        raise ValueError(f"{path} is not a terrainest recording or is corrupted (missing arrays "
+                         f"{sorted(needed - set(data))}); write recordings with Recording.save")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            names = set(data.files)
-            needed = {"t", "signals", "labels", "header"}
-            if not needed <= names:
-                raise ValueError(f"missing arrays {sorted(needed - names)}")
-            header = json.loads(str(data["header"][()]))
-            t, signals, labels = data["t"], data["signals"], data["labels"]
-    except ValueError as exc:
-        reason = "not an .npz archive of plain arrays" if "pickle" in str(exc) else str(exc)
-        raise ValueError(
-            f"{path} is not a terrainest recording or is corrupted ({reason}); "
-            "write recordings with Recording.save"
-        ) from None
-    except (zipfile.BadZipFile, OSError, KeyError, EOFError) as exc:
-        raise ValueError(
-            f"{path} is not a terrainest recording or is corrupted/truncated ({type(exc).__name__}: "
-            f"{exc})"
-        ) from None
+        header = json.loads(str(data["header"][()]))
+    except (json.JSONDecodeError, ValueError):
+        raise ValueError(f"{path} is corrupted: its header is not JSON") from None
+    t, signals, labels = data["t"], data["signals"], data["labels"]
     if not isinstance(header, dict) or header.get("format") != FORMAT:
         raise ValueError(f"{path} is not a terrainest recording (format tag missing or foreign)")
     version = header.get("version")
