@@ -21,6 +21,7 @@ from terrainest.filters.consistency import (
     nis,
 )
 from terrainest.filters.disturbance import DisturbanceFlags, DisturbanceObserver
+from terrainest.filters.excursion import ExcursionDetector
 from terrainest.filters.hmm import (
     HMMPosterior,
     HMMSmoothed,
@@ -48,7 +49,7 @@ __all__ = [
     "TerrainFilter", "NEW", "filter_update_benchmark",
     "posterior_to_loglik", "novelty_loglik_ratio", "combine_new_hypothesis", "floor_loglik",
     "temper", "measurement_loglik",
-    "DisturbanceObserver", "DisturbanceFlags",
+    "DisturbanceObserver", "DisturbanceFlags", "ExcursionDetector",
     "PropertyFilter", "gaussian_mixture_moments",
     "nees", "nis", "chi2_band", "ConsistencyResult", "check_nees", "check_nis",
     "assert_nees_consistent", "assert_nis_consistent", "expected_calibration_error", "brier_score",

@@ -32,6 +32,7 @@ from terrainest._rng import as_generator
 from terrainest.alignment import window_grid, windows_at
 from terrainest.belief import PROPERTY_NAMES, BeliefTrace, catalogue_properties
 from terrainest.filters.disturbance import DisturbanceObserver
+from terrainest.filters.excursion import ExcursionDetector
 from terrainest.filters.likelihood import floor_loglik
 from terrainest.filters.properties import PropertyFilter
 from terrainest.filters.terrain_filter import TerrainFilter
@@ -42,7 +43,7 @@ __all__ = ["TerrainEstimator", "BeliefTrace", "PROPERTY_NAMES", "catalogue_prope
 
 NEW = "new"
 LEAD_IN = 1.0  # s of signal before a window that the disturbance observer sees first
-NOVELTY_MIN_RELIABILITY = 0.95  # windows less reliable than this give no novelty evidence
+NOVELTY_MIN_RELIABILITY = 0.95  # windows more disturbed than this give no novelty evidence
 _PROPERTY_FLOOR_STD = np.array([0.1, 0.05, 0.0002])
 
 
@@ -97,6 +98,13 @@ class TerrainEstimator:
         signals; a window's reliability is then the smaller of its valid fraction and the
         observers' reliability (bumps, stuck or flat-lined samples) expected under the
         predicted belief (what is a bump on the floor is texture on cobblestone).
+    excise : bool
+        Cut bumps out before measuring: time steps flagged by the pooled disturbance observer
+        (when `disturbance`) or by an `terrainest.filters.ExcursionDetector` (a gate per tail,
+        which finds bumps on one-sided impulsive signals such as a whisker on stones) are
+        marked lost, in the training recordings and in use alike, so the measurement models see
+        the same cut signals they were trained on. A cut window then counts as a partly lost
+        one (tempered by its valid fraction) instead of a corrupted one.
     random_state : int, Generator or None
 
     Attributes
@@ -105,6 +113,8 @@ class TerrainEstimator:
         Known classes, including created ones.
     models_ : dict of str -> SensorModel
     fusion_weights_ : dict of str -> float
+    excisers_ : dict of str -> ExcursionDetector
+        Per sensor (when `excise`).
     observers_ : dict of str -> dict of str -> DisturbanceObserver
         Per sensor (when `disturbance`): one observer per known terrain and a pooled one
         (key ``""``) used under "new" and created classes.
@@ -117,7 +127,8 @@ class TerrainEstimator:
                  expected_duration: float = 15.0, floor: float = 0.05,
                  fusion_weights: "str | Mapping[str, float]" = "auto", auto_label: bool = True,
                  min_new_windows: int = 30, retrain_every: int = 20, max_per_class: int = 500,
-                 n_folds: int = 3, disturbance: bool = True, random_state: Any = None) -> None:
+                 n_folds: int = 3, disturbance: bool = True, excise: bool = True,
+                 random_state: Any = None) -> None:
         self.sensors = sensors
         self.window = window
         self.hop = hop
@@ -131,6 +142,7 @@ class TerrainEstimator:
         self.max_per_class = max_per_class
         self.n_folds = n_folds
         self.disturbance = disturbance
+        self.excise = excise
         self.random_state = random_state
 
     # -- validation -------------------------------------------------------------------------------
@@ -195,6 +207,14 @@ class TerrainEstimator:
                 raise ValueError(f"recordings of sensor {s!r} have different sample rates {sorted(rates)}")
             self.channels_[s] = channels
             self.sample_rates_[s] = rates.pop()
+        self.observers_, self.excisers_ = {}, {}
+        for s in self.sensor_names_:
+            recs = list(recordings[s])
+            if self.disturbance:
+                self.observers_[s] = self._fit_observers(recs)
+            if self.excise:
+                self.excisers_[s] = ExcursionDetector().fit([r.signals for r in recs])
+                recs = [self._excised(s, r) for r in recs]
             panels[s] = self._cut_training(recs)
         classes = None
         for s, (_, y, _) in panels.items():
@@ -209,10 +229,6 @@ class TerrainEstimator:
         self.classes_ = classes
         self._train = {s: (X, y) for s, (X, y, _) in panels.items()}
         self.models_ = {s: self._fit_model(s, *self._balanced(s)) for s in self.sensor_names_}
-        self.observers_ = {}
-        if self.disturbance:
-            for s in self.sensor_names_:
-                self.observers_[s] = self._fit_observers(recordings[s])
         self.fusion_weights_ = self._learn_fusion(panels)
         self.class_properties_ = {}
         for k in self.classes_:
@@ -244,6 +260,29 @@ class TerrainEstimator:
         for name, signals in by_class.items():
             out[name] = make(signals, False)  # the learned gate does the calibrating
         return out
+
+    def _cut_mask(self, sensor: str, signals: np.ndarray) -> np.ndarray:
+        """Time steps to cut out of `signals` (n, c) as bumps, shape (n,) bool (none without
+        `excise`)."""
+        bad = np.zeros(signals.shape[0], dtype=bool)
+        if sensor in self.excisers_:
+            bad |= self.excisers_[sensor].flags(signals)
+            pooled = self.observers_.get(sensor, {}).get("")
+            if pooled is not None:
+                bad |= pooled.flags(signals).bump.any(axis=1)
+        return bad
+
+    def _excised(self, sensor: str, rec: Recording, cut: np.ndarray | None = None) -> Recording:
+        """`rec` with its bumps (`cut`, by default `_cut_mask`) cut out (marked lost), when
+        `excise`."""
+        if sensor not in self.excisers_:
+            return rec
+        bad = self._cut_mask(sensor, rec.signals) if cut is None else cut
+        if not bad.any():
+            return rec
+        sig = rec.signals.copy()
+        sig[bad] = np.nan
+        return rec.replace(signals=sig)
 
     def _cut_training(self, recs: list[Recording]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         Xs, ys, keys = [], [], []
@@ -373,17 +412,22 @@ class TerrainEstimator:
 
     @staticmethod
     def _window_reliability(obs: DisturbanceObserver, fl: Any, a: np.ndarray, b: np.ndarray,
-                            length: int) -> np.ndarray:
-        bad = np.vstack([np.zeros((1, fl.lost.shape[1])), np.cumsum(fl.lost | fl.stuck, axis=0)])
-        bump = np.vstack([np.zeros((1, fl.lost.shape[1])),
-                          np.cumsum(fl.bump & ~(fl.lost | fl.stuck), axis=0)])
+                            length: int, cut: np.ndarray | None = None) -> np.ndarray:
+        """Reliability of the windows ``[a, b)`` from an observer's flags; time steps in `cut`
+        (bumps cut out before measuring) count as lost, not as bumps."""
+        lost = fl.lost if cut is None else fl.lost | cut[:, None]
+        bad = np.vstack([np.zeros((1, lost.shape[1])), np.cumsum(lost | fl.stuck, axis=0)])
+        bump = np.vstack([np.zeros((1, lost.shape[1])),
+                          np.cumsum(fl.bump & ~(lost | fl.stuck), axis=0)])
         r = 1.0 - ((bad[b] - bad[a]) + obs.bump_weight * (bump[b] - bump[a])) / float(length)
         r = np.clip(r, 0.0, 1.0)
         return r.min(axis=1) if obs.channel_reduce == "min" else r.mean(axis=1)
 
-    def _stream_reliability(self, sensor: str, rec: Recording, starts: np.ndarray) -> np.ndarray:
+    def _stream_reliability(self, sensor: str, rec: Recording, starts: np.ndarray,
+                            cut: np.ndarray | None = None) -> np.ndarray:
         """Observer reliability of the windows at `starts` under every hypothesis, shape (n, H),
-        from one pass of each observer over the recording."""
+        from one pass of each observer over the (uncut) recording; `cut` marks the time steps
+        cut out as bumps."""
         fs = rec.sample_rate
         length = max(1, int(round(self.window * fs)))
         a = np.searchsorted(rec.t, starts - 1e-9 / fs, side="left")
@@ -392,13 +436,15 @@ class TerrainEstimator:
         cols = {}
         for key in dict.fromkeys(keys):
             obs = self.observers_[sensor][key]
-            cols[key] = self._window_reliability(obs, obs.flags(rec.signals), a, b, length)
+            cols[key] = self._window_reliability(obs, obs.flags(rec.signals), a, b, length, cut)
         return np.stack([cols[k] for k in keys], axis=1)
 
-    def _observed_reliability(self, sensor: str, extended: np.ndarray, length: int) -> np.ndarray:
+    def _observed_reliability(self, sensor: str, extended: np.ndarray, length: int,
+                              cuts: np.ndarray | None = None) -> np.ndarray:
         """Observer reliability under every hypothesis of windows given with their lead-in,
-        shape (n, H); `extended` is (n, n_channels, lead + length) and only the last `length`
-        samples count (the lead-in lets the observers' filters settle)."""
+        shape (n, H); `extended` is (n, n_channels, lead + length), uncut, and only the last
+        `length` samples count (the lead-in lets the observers' filters settle); `cuts`
+        (n, lead + length) marks the time steps cut out as bumps."""
         keys = self._observer_keys(sensor)
         n = extended.shape[0]
         out = np.ones((n, len(keys)))
@@ -408,23 +454,26 @@ class TerrainEstimator:
             while start < sig.shape[0] - length and np.isnan(sig[start]).all():
                 start += 1  # lead-in before the recording began
             sig = sig[start:]
+            cut = None if cuts is None else cuts[i, start:]
             a, b = np.array([sig.shape[0] - length]), np.array([sig.shape[0]])
             cols = {}
             for key in dict.fromkeys(keys):
                 obs = self.observers_[sensor][key]
-                cols[key] = self._window_reliability(obs, obs.flags(sig), a, b, length)[0]
+                cols[key] = self._window_reliability(obs, obs.flags(sig), a, b, length, cut)[0]
             out[i] = [cols[k] for k in keys]
         return out
 
     def _measure(self, panels: Mapping[str, np.ndarray],
                  extended: Mapping[str, np.ndarray] | None = None,
-                 observed: Mapping[str, np.ndarray] | None = None) -> dict[str, dict[str, np.ndarray]]:
+                 observed: Mapping[str, np.ndarray] | None = None,
+                 cuts: Mapping[str, np.ndarray] | None = None) -> dict[str, dict[str, np.ndarray]]:
         """Every sensor's log-likelihoods, valid fractions and observer reliabilities for a batch
         of windows (the parts of a measurement that do not depend on the belief).
 
         `extended` holds the same windows with their lead-in, for the disturbance observers
         (the streaming path); `observed` holds their reliabilities computed already (the batch
-        path, from one pass over each recording). Per sensor: ``loglik`` (n, H) with NaN rows
+        path, from one pass over each recording); `cuts` the time steps of `extended` cut out
+        as bumps. Per sensor: ``loglik`` (n, H) with NaN rows
         where missing, ``valid`` (n,) and ``observed`` (n, H) or None.
         """
         out: dict[str, dict[str, np.ndarray]] = {}
@@ -442,7 +491,8 @@ class TerrainEstimator:
             if observed is not None and s in observed:
                 obs = observed[s]
             elif extended is not None and s in extended:
-                obs = self._observed_reliability(s, extended[s], X.shape[2])
+                obs = self._observed_reliability(s, extended[s], X.shape[2],
+                                                 None if cuts is None else cuts.get(s))
             out[s] = {"loglik": ll, "valid": valid, "observed": obs}
         return out
 
@@ -463,12 +513,17 @@ class TerrainEstimator:
             if np.isnan(ll).all():
                 rows[s], weights[s] = ll, 0.0
                 continue
-            rel = float(m["valid"][j])
+            valid = float(m["valid"][j])
+            rel = undisturbed = valid
             if m["observed"] is not None:
-                rel = min(rel, float(pred @ m["observed"][j]))
+                observed = float(pred @ m["observed"][j])
+                rel = min(rel, observed)
+                # the observer counts lost samples too; the novelty model already allows for
+                # them (it is calibrated on partly lost windows), not for bumps or stuck samples
+                undisturbed = min(1.0, observed + (1.0 - valid))
             ll = ll.copy()
-            if self.new_terrain and rel < NOVELTY_MIN_RELIABILITY:
-                ll[-1] = 0.0  # a bumped or partly lost window looks unusual: no novelty evidence
+            if self.new_terrain and undisturbed < NOVELTY_MIN_RELIABILITY:
+                ll[-1] = 0.0  # a bumped or stuck window looks unusual: no novelty evidence
             ll = floor_loglik(ll, self.floor)
             w = float(np.clip(self.fusion_weights_.get(s, 1.0) * rel, 0.0, 1.0))
             rows[s], weights[s] = ll, w
@@ -612,11 +667,12 @@ class TerrainEstimator:
             self.reset()
         starts = window_grid(recordings, self.window, self._step)
         panels, observed, truth = {}, {}, None
+        cuts = {s: self._cut_mask(s, rec.signals) for s, rec in recordings.items()}
         for s, rec in recordings.items():
-            X, y = windows_at(rec, starts, self.window)
+            X, y = windows_at(self._excised(s, rec, cuts[s]), starts, self.window)
             panels[s] = X
             if s in self.observers_:
-                observed[s] = self._stream_reliability(s, rec, starts)
+                observed[s] = self._stream_reliability(s, rec, starts, cuts[s])
             truth = y if truth is None else np.where(truth == "", y, truth)
         rows = []
         offset, meas = 0, self._measure(panels, observed=observed)
@@ -628,7 +684,7 @@ class TerrainEstimator:
             if out["event"] is not None:
                 out["event"].update({"window": k, "t": float(starts[k] + self.window)})
                 if k + 1 < starts.size:  # the models changed: measure the rest anew
-                    observed = {s: self._stream_reliability(s, recordings[s], starts)
+                    observed = {s: self._stream_reliability(s, recordings[s], starts, cuts[s])
                                 for s in observed}
                     offset, meas = k + 1, self._measure({s: panels[s][k + 1:] for s in panels},
                                                         observed={s: v[k + 1:] for s, v in observed.items()})
@@ -686,10 +742,10 @@ class TerrainEstimator:
 
         Notes
         -----
-        Without a disturbance observer the results equal `run`'s exactly. With one, each window's
+        Without a disturbance observer and without `excise` the results equal `run`'s exactly. With one, each window's
         observer reliability comes from a pass over the window and the `LEAD_IN` seconds before
-        it (`run` makes one pass over the whole recording), so the two can differ slightly in
-        windows near a bump.
+        it (`run` makes one pass over the whole recording), and bumps are cut out of that
+        stretch alone, so the two can differ slightly in windows near a bump.
         """
         self._check_fitted()
         if set(samples) != set(self.sensor_names_):
@@ -731,13 +787,19 @@ class TerrainEstimator:
                   for s in self.sensor_names_):
             k = self._n_windows
             a = {s: start(s, k) - self._dropped[s] for s in self.sensor_names_}
-            panel = {s: self._stream[s][a[s]: a[s] + lengths[s]].T[None] for s in self.sensor_names_}
-            ext = {}
+            panel, ext, cuts = {}, {}, {}
             for s in self.sensor_names_:
+                joined = np.concatenate([self._history[s], self._stream[s][: a[s] + lengths[s]]])
+                block = joined[joined.shape[0] - leads[s] - lengths[s]:]
+                cut = np.zeros(block.shape[0], dtype=bool)
+                valid = ~np.isnan(block).all(axis=1)  # before the recording began: all NaN
+                if s in self.excisers_ and valid.any():  # bumps in the window and its lead-in
+                    first = int(np.argmax(valid))
+                    cut[first:] = self._cut_mask(s, block[first:])
+                panel[s] = np.where(cut[:, None], np.nan, block)[leads[s]:].T[None]
                 if s in self.observers_:
-                    joined = np.concatenate([self._history[s], self._stream[s][: a[s] + lengths[s]]])
-                    ext[s] = joined[joined.shape[0] - leads[s] - lengths[s]:].T[None]
-            total, _, _ = self._combine(self._measure(panel, ext), 0)
+                    ext[s], cuts[s] = block.T[None], cut[None]
+            total, _, _ = self._combine(self._measure(panel, ext, cuts=cuts), 0)
             results.append(self._advance(total, {s: panel[s][0] for s in panel}))
             self._n_windows += 1
             for s in self.sensor_names_:  # keep the lead-in, drop what no later window needs

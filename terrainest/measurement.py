@@ -14,9 +14,12 @@ hypothesis (the known classes, then ``"new"``):
   never-seen terrain, as in seed B's Table I protocol).
 
 Windows with too few valid samples are reported as missing (all-NaN rows); partly lost windows
-are filled by repeating their valid samples (`fill_gaps`) before classification, their
-novelty evidence is used only when at least ``novelty_min_valid`` of the window is valid, and
-their reliability (valid fraction) is returned so that the estimator can temper them.
+are filled by repeating their valid samples (`fill_gaps`) before classification and their
+reliability (valid fraction) is returned so that the estimator can temper them. A partly lost
+window's features are noisier, so its novelty score is judged against the scores of known
+windows that lost as much: the novelty law is calibrated at several valid fractions on training
+windows with gaps cut into them (`cut_gaps`), and windows below ``novelty_min_valid`` give no
+novelty evidence.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy import stats
+from scipy import special, stats
 from sklearn.base import clone
 from sklearn.preprocessing import StandardScaler
 
@@ -34,7 +37,12 @@ from terrainest.models._validation import check_labels, check_panel
 from terrainest.models.novelty import regularised_covariance
 from terrainest.models.spectral import spectral_features
 
-__all__ = ["FeatureNovelty", "SensorModel", "fill_gaps", "valid_fraction"]
+__all__ = ["FeatureNovelty", "SensorModel", "cut_gaps", "fill_gaps", "valid_fraction"]
+
+#: Valid fractions at which the novelty law is calibrated (besides whole windows).
+NOVELTY_LEVELS = (0.4, 0.55, 0.7, 0.85)
+_FULL = 0.95  # windows at least this valid count as whole
+_MAX_KDE_POINTS = 400  # held-out scores kept per cut level
 
 
 def valid_fraction(X: np.ndarray) -> np.ndarray:
@@ -62,6 +70,39 @@ def fill_gaps(X: np.ndarray) -> np.ndarray:
             out[i] = 0.0
             continue
         out[i] = X[i][:, valid[np.arange(length) % valid.size]]
+    return out
+
+
+def cut_gaps(X: np.ndarray, valid: float, *, max_gaps: int = 3, random_state: Any = None) -> np.ndarray:
+    """Copies of windows with ``1 - valid`` of their time steps lost (NaN) in 1 to `max_gaps`
+    gaps at random places, as transient sensor loss leaves them.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, c, L)
+    valid : float
+        Fraction of each window kept, in (0, 1].
+    max_gaps : int
+    random_state : int, Generator or None
+
+    Returns
+    -------
+    ndarray, shape (n, c, L)
+    """
+    rng = as_generator(random_state)
+    out = np.array(X, dtype=float, copy=True)
+    n, _, length = out.shape
+    n_lost = int(round((1.0 - valid) * length))
+    if n_lost <= 0:
+        return out
+    for i in range(n):
+        k = int(rng.integers(1, max_gaps + 1))
+        cuts = np.sort(rng.choice(np.arange(1, n_lost), size=min(k - 1, max(n_lost - 1, 0)),
+                                  replace=False)) if n_lost > 1 and k > 1 else np.array([], dtype=int)
+        sizes = np.diff(np.concatenate([[0], cuts, [n_lost]]))
+        for size in sizes:
+            a = int(rng.integers(0, length - size + 1))
+            out[i, :, a:a + size] = np.nan
     return out
 
 
@@ -123,10 +164,18 @@ class FeatureNovelty:
 
     Attributes
     ----------
+    levels_ : ndarray, shape (m,)
+        Valid fractions at which the law of known scores was fitted, ascending; the last is
+        the whole-window law. A window uses the law of the largest level not above its valid
+        fraction (a partly lost window's features are noisier, its scores larger).
     score_shape_, score_scale_ : float
-        The gamma law of known scores.
-    new_log_density_ : float
-        ``log f_flat``.
+        The gamma law of whole known windows' scores.
+    cut_log_scores_ : ndarray, shape (m - 1, 400)
+        Held-out log-scores of known cut windows at every lower level (NaN-padded): their law
+        is a Gaussian kernel density of the log-score with bandwidth ``cut_bandwidth_``.
+    cut_bandwidth_ : ndarray, shape (m - 1,)
+    new_log_density_ : ndarray, shape (m,)
+        ``log f_flat`` at every level.
     """
 
     def __init__(self, *, width: float = 2.0, look_alike: float = 0.5, ridge: float = 1e-3,
@@ -136,41 +185,103 @@ class FeatureNovelty:
         self.ridge = ridge
         self.random_state = random_state
 
-    def fit(self, F: np.ndarray, y: np.ndarray) -> "FeatureNovelty":
-        """Fit on features `F` (n, n_features) with labels `y` (n,); NaN rows are ignored."""
+    def fit(self, F: np.ndarray, y: np.ndarray, *, valid: np.ndarray | None = None,
+            groups: np.ndarray | None = None) -> "FeatureNovelty":
+        """Fit on features `F` (n, n_features) with labels `y` (n,); NaN rows are ignored.
+
+        Parameters
+        ----------
+        valid : ndarray, shape (n,), optional
+            Valid fraction of each row's window (default: all whole). The class Gaussians are
+            fitted on whole windows (valid >= 0.95); the law of known scores at each level of
+            `NOVELTY_LEVELS` is fitted on held-out rows of that level.
+        groups : ndarray, shape (n,), optional
+            Source window of each row: rows cut from the same window fall in the same random
+            half, so no row is scored by Gaussians fitted on its own source.
+        """
         if not (np.isfinite(self.width) and self.width > 1.0):
             raise ValueError(f"width must be a number > 1, got {self.width!r}")
         if not (0.0 <= self.look_alike < 1.0):
             raise ValueError(f"look_alike must be in [0, 1), got {self.look_alike!r}")
         rng = as_generator(self.random_state)
         F = np.asarray(F, dtype=float)
+        n = F.shape[0]
+        valid = np.ones(n) if valid is None else np.asarray(valid, dtype=float)
+        groups = np.arange(n) if groups is None else np.asarray(groups)
+        if valid.shape != (n,) or groups.shape != (n,):
+            raise ValueError(f"valid and groups must have shape ({n},), got {valid.shape} and {groups.shape}")
         ok = np.isfinite(F).all(axis=1)
-        F, y = F[ok], np.asarray(y)[ok]
-        self.classes_ = np.unique(y)
+        F, y, valid, groups = F[ok], np.asarray(y)[ok], valid[ok], groups[ok]
+        full = valid >= _FULL
+        self.classes_ = np.unique(y[full])
         if self.classes_.size < 2:
-            raise ValueError("the novelty model needs windows of at least two known terrains")
-        self.scaler_ = StandardScaler().fit(F)
+            raise ValueError("the novelty model needs whole windows of at least two known terrains")
+        self.scaler_ = StandardScaler().fit(F[full])
         Z = self.scaler_.transform(F)
-        self.gaussians_ = _Gaussians(Z, y, self.classes_, self.ridge)
-        halves = rng.random(len(y)) < 0.5
-        held_out = []
+        self.gaussians_ = _Gaussians(Z[full], y[full], self.classes_, self.ridge)
+        _, group_idx = np.unique(groups, return_inverse=True)
+        halves = (rng.random(int(group_idx.max()) + 1) < 0.5)[group_idx]
+        scores = np.full(len(y), np.nan)
         for part in (halves, ~halves):
-            train = ~part
+            train = ~part & full
             if all(np.sum(y[train] == k) >= 2 for k in self.classes_) and part.any():
                 g = _Gaussians(Z[train], y[train], self.classes_, self.ridge)
-                held_out.append(g.score(Z[part]))
-        scores = np.concatenate(held_out) if held_out else self.gaussians_.score(Z)
-        scores = scores[np.isfinite(scores)]
-        # the score's distribution on known terrain: a gamma law (a scaled chi-square for
-        # Gaussian classes), fitted to the held-out scores
-        shape, _, scale = stats.gamma.fit(np.maximum(scores, 1e-9), floc=0.0)
-        self.score_shape_, self.score_scale_ = float(shape), float(scale)
-        # the never-seen terrain: scores spread evenly up to `width` times the known median
-        self.new_log_density_ = -float(np.log(self.width * np.median(scores)))
+                scores[part] = g.score(Z[part])
+        if not np.isfinite(scores[full]).any():
+            scores[full] = self.gaussians_.score(Z[full])
+        levels = [lv for lv in NOVELTY_LEVELS if lv < _FULL] + [_FULL]
+        bins = np.searchsorted(levels, valid + 1e-9, side="right") - 1
+        dens, kept, cut_scores = [], [], []
+        for b, lv in enumerate(levels):
+            sc = scores[(bins == b) & np.isfinite(scores)]
+            if sc.size < 20:
+                continue
+            if lv == _FULL:
+                # the score's distribution on whole known windows: a gamma law (a scaled
+                # chi-square for Gaussian classes), fitted to the held-out scores
+                shape, _, scale = stats.gamma.fit(np.maximum(sc, 1e-9), floc=0.0)
+                self.score_shape_, self.score_scale_ = float(shape), float(scale)
+            else:
+                # cut windows' scores are a mixture (a splice across a large swing inflates
+                # some by orders of magnitude): a kernel density of their logarithm
+                sub = np.sort(rng.choice(sc, min(sc.size, _MAX_KDE_POINTS), replace=False))
+                cut_scores.append(np.log(np.maximum(sub, 1e-9)))
+            # the never-seen terrain: scores spread evenly up to `width` times the known median
+            dens.append(-float(np.log(self.width * np.median(sc))))
+            kept.append(lv)
+        if not kept or kept[-1] != _FULL:
+            raise ValueError("the novelty model needs at least 20 whole known windows")
+        self.levels_ = np.array(kept)
+        self.new_log_density_ = np.array(dens)
+        self.cut_log_scores_ = np.full((len(cut_scores), _MAX_KDE_POINTS), np.nan)
+        self.cut_bandwidth_ = np.zeros(len(cut_scores))
+        for i, x in enumerate(cut_scores):
+            self.cut_log_scores_[i, : x.size] = x
+            spread = min(np.std(x), (np.quantile(x, 0.75) - np.quantile(x, 0.25)) / 1.34)
+            self.cut_bandwidth_[i] = max(1.06 * spread * x.size ** -0.2, 1e-3)  # Silverman
         return self
 
+    def _known_logpdf(self, s: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """``log f_known(s)`` of scores `s` under the law of level index `b` (both (n,))."""
+        s = np.maximum(s, 1e-9)
+        out = stats.gamma.logpdf(s, self.score_shape_, scale=self.score_scale_)
+        for i in range(self.cut_bandwidth_.size):
+            sel = (b == i) & np.isfinite(s)
+            if not sel.any():
+                continue
+            pts = self.cut_log_scores_[i]
+            pts = pts[np.isfinite(pts)]
+            h = self.cut_bandwidth_[i]
+            x = np.log(s[sel])
+            z = -0.5 * ((x[:, None] - pts[None, :]) / h) ** 2
+            # density of log s, then of s (Jacobian 1 / s)
+            out[sel] = (special.logsumexp(z, axis=1) - np.log(pts.size * h * np.sqrt(2 * np.pi))
+                        - x)
+        return out
+
     def score(self, F: np.ndarray) -> np.ndarray:
-        """Negative log density of the known-terrain mixture, shape (n,); NaN for NaN rows."""
+        """Half the squared Mahalanobis distance to the nearest known class, shape (n,); NaN
+        for NaN rows."""
         F = np.asarray(F, dtype=float)
         out = np.full(F.shape[0], np.nan)
         ok = np.isfinite(F).all(axis=1)
@@ -178,19 +289,24 @@ class FeatureNovelty:
             out[ok] = self.gaussians_.score(self.scaler_.transform(F[ok]))
         return out
 
-    def log_ratio(self, F: np.ndarray) -> np.ndarray:
+    def log_ratio(self, F: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
         """``log p(F | new) - log p(F | known)`` (nats), shape (n,): positive means "new".
 
         Computed on the score: ``log f_new(s) - log f_known(s)`` with `f_known` the fitted gamma
-        density of known windows' scores and `f_new` flat."""
+        density of known windows' scores at the window's level of `valid` (default whole) and
+        `f_new` flat. Windows below the lowest level get NaN (no evidence)."""
         s = self.score(F)
+        v = np.ones(s.shape[0]) if valid is None else np.asarray(valid, dtype=float)
+        b = np.searchsorted(self.levels_, v + 1e-9, side="right") - 1
+        low = b < 0
+        b = np.maximum(b, 0)
         with np.errstate(divide="ignore", invalid="ignore"):
-            known = stats.gamma.logpdf(np.maximum(s, 1e-9), self.score_shape_, scale=self.score_scale_)
-            flat = self.new_log_density_ - known
+            known = self._known_logpdf(s, b)
+            flat = self.new_log_density_[b] - known
             # a new terrain may look like a known one to this sensor (probability `look_alike`)
             rho = self.look_alike
             ratio = np.logaddexp(np.log(rho), np.log1p(-rho) + flat) if rho > 0 else flat
-        return np.where(np.isfinite(s), ratio, np.nan)
+        return np.where(np.isfinite(s) & ~low, ratio, np.nan)
 
 
 class SensorModel:
@@ -207,16 +323,22 @@ class SensorModel:
     min_valid : float
         Windows with a smaller fraction of valid samples are treated as missing.
     novelty_min_valid : float
-        Windows with a smaller valid fraction give no novelty evidence ("new" column 0).
+        Windows with a smaller valid fraction give no novelty evidence ("new" column 0); at
+        least the lowest of `NOVELTY_LEVELS`.
+    novelty_calibration_windows : int
+        Training windows (a seeded subsample) cut at each of `NOVELTY_LEVELS` to calibrate
+        the novelty law of partly lost windows.
     random_state : int, Generator or None
     """
 
     def __init__(self, classifier: Any, *, novelty: bool = True, min_valid: float = 0.3,
-                 novelty_min_valid: float = 0.8, random_state: Any = None) -> None:
+                 novelty_min_valid: float = 0.4, novelty_calibration_windows: int = 600,
+                 random_state: Any = None) -> None:
         self.classifier = classifier
         self.novelty = novelty
         self.min_valid = min_valid
         self.novelty_min_valid = novelty_min_valid
+        self.novelty_calibration_windows = novelty_calibration_windows
         self.random_state = random_state
 
     def _features(self, X: np.ndarray) -> np.ndarray:
@@ -246,7 +368,20 @@ class SensorModel:
         self.class_prior_ = np.array([np.mean(y == k) for k in self.classes_])
         self.novelty_ = None
         if self.novelty and self.classes_.size >= 2:
-            self.novelty_ = FeatureNovelty(random_state=rng.spawn(1)[0]).fit(self._features(X), y)
+            nov_rng, cut_rng = rng.spawn(2)
+            F, v, groups, labels = [self._features(X)], [valid_fraction(X)], [np.arange(len(y))], [y]
+            # the same windows with gaps cut into them, to calibrate partly lost windows
+            sub = np.sort(cut_rng.choice(len(y), min(len(y), self.novelty_calibration_windows),
+                                         replace=False))
+            for level in NOVELTY_LEVELS:
+                Xc = cut_gaps(X[sub], level, random_state=cut_rng)
+                F.append(self._features(fill_gaps(Xc)))
+                v.append(valid_fraction(Xc))
+                groups.append(sub)
+                labels.append(y[sub])
+            self.novelty_ = FeatureNovelty(random_state=nov_rng).fit(
+                np.concatenate(F), np.concatenate(labels), valid=np.concatenate(v),
+                groups=np.concatenate(groups))
         return self
 
     def proba(self, X: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -279,9 +414,9 @@ class SensorModel:
             P_ok /= P_ok.sum(axis=1, keepdims=True)
             out[ok, :-1] = posterior_to_loglik(P_ok, self.class_prior_)
             if self.novelty_ is not None:
-                nov = rel >= self.novelty_min_valid
+                nov = rel >= max(self.novelty_min_valid, float(self.novelty_.levels_[0]))
                 out[ok, -1] = 0.0
                 if nov.any():
-                    ratio = self.novelty_.log_ratio(self._features(fill_gaps(X[nov])))
+                    ratio = self.novelty_.log_ratio(self._features(fill_gaps(X[nov])), rel[nov])
                     out[nov, -1] = np.where(np.isfinite(ratio), ratio, 0.0)
         return out, rel

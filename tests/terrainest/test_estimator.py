@@ -111,6 +111,7 @@ def test_step_streaming_equals_run_without_observer(fitted):
 
     est = copy.deepcopy(fitted)
     est.observers_ = {}
+    est.excisers_ = {}
     recs = course_recordings([("a", 6.0), ("c", 6.0)], 500)
     trace = est.run(recs)
     posts = _stream(est, recs)

@@ -1,0 +1,186 @@
+"""Excursion detector: bumps as departures from a running baseline, gated per tail.
+
+A terrain sensor's signal often has one heavy tail: a whisker dragged over stones is deflected
+one way (sharp positive spikes, up to the sensor's rail) and almost never the other, a foot
+force sensor is pressed, not pulled. An external bump (a strip under the wheel, a knock on the
+body) shakes the sensor both ways. A symmetric gate on the innovations of a linear model (as
+`terrainest.filters.DisturbanceObserver` uses) must be as wide as the heavy tail and so misses
+bumps on such terrains; gating each tail on its own keeps the light tail sensitive.
+
+Model, per channel: ``y_t = b_t + s_t e_t`` with a slowly varying baseline ``b_t`` (running
+median over `baseline_length` samples) and scale ``s_t`` (1.4826 times the running median of
+``|y - b|``, floored at `scale_floor` times its median over the training signal so quantised
+quiet stretches do not divide by zero). The standardised excursion ``e_t`` is gated separately
+above and below: each gate is the ``1 - gate_alpha`` quantile of that tail over the clean
+training signal (never below `min_gate`). A sample outside either gate in any channel flags
+its time step, extended `hold_before` samples back and `hold_after` samples forward (a bump's
+first half-swing and decaying tail).
+
+Validated against: on Gaussian white noise the per-sample false-alarm rate of each tail equals
+`gate_alpha` within sampling error and the gate equals the normal quantile (tests); injected
+bumps (`terrainest.physics.inject_faults`) on whisker courses are flagged far more often than
+by the symmetric observer gate (``terrainest evaluate --protocol filter``).
+
+Arrays only: pass ``Recording.signals`` (n_samples, n_channels); NaN marks lost samples.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.ndimage import median_filter
+
+__all__ = ["ExcursionDetector"]
+
+_MAD_TO_SD = 1.4826
+
+
+def _hold_last(y: np.ndarray) -> np.ndarray:
+    """Lost samples (NaN) replaced by the last valid one per channel (the first valid before any)."""
+    out = y.copy()
+    for j in range(y.shape[1]):
+        col = out[:, j]
+        ok = np.isfinite(col)
+        if ok.all():
+            continue
+        if not ok.any():
+            out[:, j] = 0.0
+            continue
+        idx = np.where(ok, np.arange(col.size), 0)
+        np.maximum.accumulate(idx, out=idx)
+        first = int(np.argmax(ok))
+        idx[:first] = first
+        out[:, j] = col[idx]
+    return out
+
+
+class ExcursionDetector:
+    """Flags bumps as excursions from a running baseline, with a gate per tail per channel.
+
+    Parameters
+    ----------
+    baseline_length : int
+        Samples of the running median baseline and scale (odd; 201 = 2 s at 100 Hz).
+    gate_alpha : float
+        Per-sample false-alarm probability of each tail's gate on clean signal, in (0, 0.5).
+    min_gate : float
+        Smallest gate (standardised units).
+    scale_floor : float
+        Floor of the running scale, in medians of the training running scale (> 0).
+    hold_before, hold_after : int
+        Samples flagged before and after each excursion.
+
+    Attributes
+    ----------
+    n_channels_ : int
+    scale_floor_ : ndarray, shape (c,)
+        Floor of the running scale per channel (signal units).
+    upper_gate_, lower_gate_ : ndarray, shape (c,)
+        Gates on the standardised excursion above and below the baseline.
+    """
+
+    def __init__(self, *, baseline_length: int = 201, gate_alpha: float = 1e-4,
+                 min_gate: float = 3.0, scale_floor: float = 1.0, hold_before: int = 5,
+                 hold_after: int = 25) -> None:
+        self.baseline_length = baseline_length
+        self.gate_alpha = gate_alpha
+        self.min_gate = min_gate
+        self.scale_floor = scale_floor
+        self.hold_before = hold_before
+        self.hold_after = hold_after
+
+    def _check_params(self) -> None:
+        for name, lo in (("baseline_length", 3), ("hold_before", 0), ("hold_after", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+                raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+        if not (0 < self.gate_alpha < 0.5):
+            raise ValueError(f"gate_alpha must be in (0, 0.5), got {self.gate_alpha!r}")
+        for name in ("min_gate", "scale_floor"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+
+    def _raw(self, y: np.ndarray, floor: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """Excursion from the baseline and running scale, both (n, c); lost samples held."""
+        size = int(self.baseline_length) | 1
+        held = _hold_last(y)
+        base = median_filter(held, size=(size, 1), mode="nearest")
+        dev = held - base
+        scale = _MAD_TO_SD * median_filter(np.abs(dev), size=(size, 1), mode="nearest")
+        if floor is not None:
+            scale = np.maximum(scale, floor[None, :])
+        return dev, scale
+
+    @staticmethod
+    def _check_signal(sig, n_channels: int | None) -> np.ndarray:
+        y = np.asarray(sig, dtype=float)
+        if y.ndim == 1:
+            y = y[:, None]
+        if y.ndim != 2 or y.shape[0] == 0:
+            raise ValueError(f"signals must have shape (n_samples, n_channels), got {y.shape}")
+        if n_channels is not None and y.shape[1] != n_channels:
+            raise ValueError(f"signals have {y.shape[1]} channels; the detector was fitted on "
+                             f"{n_channels}")
+        if np.isinf(y).any():
+            raise ValueError("signals contain infinite values; mark lost samples NaN")
+        return y
+
+    def fit(self, signals) -> "ExcursionDetector":
+        """Learn the scale floor and both gates of every channel from clean signal.
+
+        Parameters
+        ----------
+        signals : array_like (n, c) or list of them
+            Clean training streams (NaN allowed; ignored).
+        """
+        self._check_params()
+        sigs = list(signals) if isinstance(signals, (list, tuple)) else [signals]
+        if not sigs:
+            raise ValueError("fit needs at least one training signal")
+        ys = [self._check_signal(s, None) for s in sigs]
+        c = ys[0].shape[1]
+        if any(y.shape[1] != c for y in ys):
+            raise ValueError("training signals have different numbers of channels")
+        raws = [(self._raw(y, None), np.isfinite(y)) for y in ys]
+        scales = np.concatenate([sc[ok.all(axis=1)] for (_, sc), ok in raws])
+        if scales.shape[0] < 10:
+            raise ValueError("the training signals hold fewer than 10 valid samples")
+        med = np.median(scales, axis=0)
+        spread = np.array([np.nanstd(np.concatenate([y[:, j] for y in ys])) for j in range(c)])
+        med = np.where(med > 0, med, np.where(spread > 0, 0.1 * spread, 1.0))
+        self.scale_floor_ = self.scale_floor * med
+        ups, lows = [], []
+        for y in ys:
+            dev, sc = self._raw(y, self.scale_floor_)
+            e = dev / sc
+            ok = np.isfinite(y).all(axis=1)
+            ups.append(e[ok])
+            lows.append(-e[ok])
+        q = 1.0 - self.gate_alpha
+        self.upper_gate_ = np.maximum(np.quantile(np.concatenate(ups), q, axis=0), self.min_gate)
+        self.lower_gate_ = np.maximum(np.quantile(np.concatenate(lows), q, axis=0), self.min_gate)
+        self.n_channels_ = c
+        return self
+
+    def excursions(self, signals) -> np.ndarray:
+        """Standardised excursion ``(y - b) / s`` per sample, shape (n, c); NaN where lost."""
+        if not hasattr(self, "upper_gate_"):
+            raise ValueError("this ExcursionDetector is not fitted; call fit(signals) first")
+        y = self._check_signal(signals, self.n_channels_)
+        dev, sc = self._raw(y, self.scale_floor_)
+        return np.where(np.isfinite(y), dev / sc, np.nan)
+
+    def flags(self, signals) -> np.ndarray:
+        """Time steps inside a bump (any channel out of a gate, extended), shape (n,) bool."""
+        e = self.excursions(signals)
+        with np.errstate(invalid="ignore"):
+            hit = ((e > self.upper_gate_) | (-e > self.lower_gate_)).any(axis=1)
+        out = hit.copy()
+        n = out.size
+        idx = np.flatnonzero(hit)
+        for d in range(-int(self.hold_before), int(self.hold_after) + 1):
+            if d:
+                out[np.clip(idx + d, 0, n - 1)] = True
+        return out

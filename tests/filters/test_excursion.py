@@ -1,0 +1,92 @@
+"""ExcursionDetector: per-tail gates on excursions from a running baseline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from terrainest.filters import ExcursionDetector
+
+
+def _bump(n: int, start: int, amplitude: np.ndarray, fs: float = 100.0, tau: float = 0.05,
+          freq: float = 10.0) -> np.ndarray:
+    s = np.arange(n - start) / fs
+    shape = np.exp(-s / tau) * np.cos(2 * np.pi * freq * s)
+    out = np.zeros((n, amplitude.size))
+    out[start:] = shape[:, None] * amplitude[None, :]
+    return out
+
+
+def test_white_noise_gate_is_the_normal_quantile_and_false_alarms_match_alpha():
+    rng = np.random.default_rng(0)
+    train = rng.normal(size=(80_000, 2))
+    det = ExcursionDetector(gate_alpha=1e-3, min_gate=0.1, hold_before=0, hold_after=0).fit(train)
+    z = stats.norm.ppf(1 - 1e-3)
+    np.testing.assert_allclose(det.upper_gate_, z, rtol=0.05)
+    np.testing.assert_allclose(det.lower_gate_, z, rtol=0.05)
+    test = rng.normal(size=(80_000, 2))
+    e = det.excursions(test)
+    for tail in (e > det.upper_gate_, -e > det.lower_gate_):
+        rate = tail.mean(axis=0)
+        assert np.all(np.abs(rate - 1e-3) < 4 * np.sqrt(1e-3 / test.shape[0]) + 2e-4)
+
+
+def test_one_sided_spikes_widen_only_their_own_tail_and_bumps_are_still_found():
+    rng = np.random.default_rng(1)
+    n = 60_000
+    base = rng.normal(scale=0.05, size=(n, 3))
+    spikes = (rng.random((n, 1)) < 0.01) * rng.uniform(1.0, 3.0, size=(n, 1))  # upward only
+    train = base + spikes
+    det = ExcursionDetector().fit(train)
+    assert np.all(det.upper_gate_ > 3 * det.lower_gate_)  # the heavy tail's gate is wide
+    test = rng.normal(scale=0.05, size=(n, 3)) + (rng.random((n, 1)) < 0.01) * 2.0
+    starts = np.arange(1000, n - 1000, 3000)
+    bumped = test.copy()
+    for a in starts:  # both-way shakes, as large as the spikes
+        bumped += _bump(n, a, np.array([1.0, -1.0, 1.0]))[:, :3] * (np.arange(n) < a + 40)[:, None]
+    flags = det.flags(bumped)
+    found = np.mean([flags[a:a + 20].any() for a in starts])
+    assert found >= 0.95
+    # a symmetric gate as wide as the spikes' tail would miss them: check the detector's
+    # advantage is real by comparing with the upper gate applied to both tails
+    e = det.excursions(bumped)
+    symmetric = (np.abs(e) > det.upper_gate_).any(axis=1)
+    assert np.mean([symmetric[a:a + 20].any() for a in starts]) < found
+    assert det.flags(test).mean() < 0.05  # clean signal: few time steps cut
+
+
+def test_flags_extend_around_each_excursion_and_nan_is_never_flagged_by_itself():
+    rng = np.random.default_rng(2)
+    det = ExcursionDetector(hold_before=3, hold_after=7).fit(rng.normal(size=(20_000, 1)))
+    y = np.zeros((1000, 1)) + rng.normal(scale=0.01, size=(1000, 1))
+    y[500] = 50.0
+    y[100:150] = np.nan
+    f = det.flags(y)
+    assert f[497:508].all() and not f[490:495].any() and not f[510:520].any()
+    assert not f[100:150].any()
+
+
+def test_errors_say_what_is_wrong():
+    det = ExcursionDetector()
+    with pytest.raises(ValueError, match="not fitted"):
+        det.flags(np.zeros((10, 1)))
+    with pytest.raises(ValueError, match="gate_alpha"):
+        ExcursionDetector(gate_alpha=0.7).fit(np.zeros((100, 1)))
+    with pytest.raises(ValueError, match="baseline_length"):
+        ExcursionDetector(baseline_length=1).fit(np.zeros((100, 1)))
+    rng = np.random.default_rng(3)
+    det.fit(rng.normal(size=(500, 2)))
+    with pytest.raises(ValueError, match="2"):
+        det.flags(np.zeros((10, 3)))
+    with pytest.raises(ValueError, match="infinite"):
+        det.flags(np.full((10, 2), np.inf))
+    with pytest.raises(ValueError, match="fewer than 10"):
+        ExcursionDetector().fit(np.full((100, 1), np.nan))
+
+
+def test_quantised_quiet_signal_does_not_divide_by_zero():
+    y = np.round(np.random.default_rng(4).normal(scale=0.3, size=(5000, 1)))  # mostly exactly 0
+    det = ExcursionDetector().fit(y)
+    assert np.all(np.isfinite(det.upper_gate_)) and np.all(det.scale_floor_ > 0)
+    assert det.flags(y).mean() < 0.2
