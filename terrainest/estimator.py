@@ -1,8 +1,11 @@
 """`TerrainEstimator`: measurement models of several sensors fused by a Bayesian terrain filter.
 
-Per window of ``window`` seconds (every ``hop`` seconds), each sensor's `SensorModel` gives a
-log-likelihood per hypothesis (known classes, then "new"). These are made robust where model
-outputs become likelihoods:
+Before windows are cut, bumps found by the pooled `terrainest.filters.DisturbanceObserver` or an
+`terrainest.filters.ExcursionDetector` are cut out of every sensor's signal (marked lost), in
+training and in use alike. Per window of ``window`` seconds (every ``hop`` seconds), each
+sensor's `SensorModel` gives a log-likelihood per hypothesis (known classes, then "new"; the
+novelty law of partly lost windows is calibrated on training windows with gaps cut into them).
+These are made robust where model outputs become likelihoods:
 
 1. a floor (`terrainest.filters.floor_loglik`) bounds the log-odds one window can add, so a bump
    cannot flip a confident belief;
@@ -105,6 +108,12 @@ class TerrainEstimator:
         marked lost, in the training recordings and in use alike, so the measurement models see
         the same cut signals they were trained on. A cut window then counts as a partly lost
         one (tempered by its valid fraction) instead of a corrupted one.
+    look_alike : dict of str -> float, optional
+        Per sensor, the probability that a never-seen terrain looks known to it
+        (`terrainest.measurement.FeatureNovelty`; default 0.5). Smaller is bolder: 0.3 for the
+        whisker raises the ``filter`` protocol's new-terrain recall from 82% to 90% (seed 0)
+        but, with little training data, lets a poorly generalising sensor call known terrain
+        new (tests/terrainest/test_faults_protocol.py's 30 s training: fused 55% vs 81%).
     random_state : int, Generator or None
 
     Attributes
@@ -128,7 +137,7 @@ class TerrainEstimator:
                  fusion_weights: "str | Mapping[str, float]" = "auto", auto_label: bool = True,
                  min_new_windows: int = 30, retrain_every: int = 20, max_per_class: int = 500,
                  n_folds: int = 3, disturbance: bool = True, excise: bool = True,
-                 random_state: Any = None) -> None:
+                 look_alike: Mapping[str, float] | None = None, random_state: Any = None) -> None:
         self.sensors = sensors
         self.window = window
         self.hop = hop
@@ -143,6 +152,7 @@ class TerrainEstimator:
         self.n_folds = n_folds
         self.disturbance = disturbance
         self.excise = excise
+        self.look_alike = look_alike
         self.random_state = random_state
 
     # -- validation -------------------------------------------------------------------------------
@@ -153,6 +163,13 @@ class TerrainEstimator:
                 raise ValueError(f"{name} must be a positive number of seconds, got {v!r}")
         if self.hop is not None and not (math.isfinite(self.hop) and self.hop > 0):
             raise ValueError(f"hop must be a positive number of seconds, got {self.hop!r}")
+        if self.look_alike is not None:
+            if not isinstance(self.look_alike, Mapping):
+                raise ValueError(f"look_alike must be a dict of sensor name -> probability, got "
+                                 f"{self.look_alike!r}")
+            for name, v in self.look_alike.items():
+                if not (isinstance(v, (int, float)) and 0.0 <= v < 1.0):
+                    raise ValueError(f"look_alike[{name!r}] must be in [0, 1), got {v!r}")
         if not (0 < self.floor < 1):
             raise ValueError(f"floor must be in (0, 1), got {self.floor!r}")
         for name in ("min_new_windows", "retrain_every", "max_per_class", "n_folds"):
@@ -186,6 +203,10 @@ class TerrainEstimator:
         specs = self._sensor_specs()
         if not isinstance(recordings, Mapping) or not recordings:
             raise ValueError("recordings must map sensor names to lists of labelled Recordings")
+        unknown_rho = set(self.look_alike or {}) - set(specs)
+        if unknown_rho:
+            raise ValueError(f"look_alike names unknown sensors {sorted(unknown_rho)}; the "
+                             f"estimator's sensors are {sorted(specs)}")
         unknown = set(recordings) - set(specs)
         if unknown:
             raise ValueError(f"recordings for unknown sensors {sorted(unknown)}; the estimator's "
@@ -314,7 +335,8 @@ class TerrainEstimator:
 
     def _fit_model(self, sensor: str, X: np.ndarray, y: np.ndarray) -> SensorModel:
         specs = self._sensor_specs()
-        model = SensorModel(specs[sensor], novelty=self.new_terrain,
+        rho = None if self.look_alike is None else self.look_alike.get(sensor)
+        model = SensorModel(specs[sensor], novelty=self.new_terrain, look_alike=rho,
                             random_state=int(self._rng.integers(2**31)))
         return model.fit(X, y)
 

@@ -146,7 +146,11 @@ class FeatureNovelty:
 
     ``log p(x | new) - log p(x | known) = log(rho + (1 - rho) f_flat(s) / f_known(s))``,
 
-    which is bounded below by ``log(look_alike)``: a sensor that cannot tell a new terrain from
+    For a partly lost window (valid fraction ``v``) ``rho = 1 - (1 - look_alike) v``: the less
+    of a window is left, the likelier a new terrain looks known in it, so its evidence either
+    way is weaker.
+
+    The ratio is bounded below by ``log(rho)``: a sensor that cannot tell a new terrain from
     a known one does not veto the others, and one that sees a window far from every known class
     says so with growing weight.
 
@@ -303,9 +307,11 @@ class FeatureNovelty:
         with np.errstate(divide="ignore", invalid="ignore"):
             known = self._known_logpdf(s, b)
             flat = self.new_log_density_[b] - known
-            # a new terrain may look like a known one to this sensor (probability `look_alike`)
-            rho = self.look_alike
-            ratio = np.logaddexp(np.log(rho), np.log1p(-rho) + flat) if rho > 0 else flat
+            # a new terrain may look like a known one to this sensor (probability `look_alike`
+            # for a whole window, growing to 1 as the window loses samples)
+            rho = 1.0 - (1.0 - self.look_alike) * np.clip(v, 0.0, 1.0)
+            ratio = np.where(rho > 0, np.logaddexp(np.log(np.maximum(rho, 1e-300)),
+                                                   np.log1p(-rho) + flat), flat)
         return np.where(np.isfinite(s) & ~low, ratio, np.nan)
 
 
@@ -322,23 +328,31 @@ class SensorModel:
         `spectral_features`.
     min_valid : float
         Windows with a smaller fraction of valid samples are treated as missing.
-    novelty_min_valid : float
+    novelty_min_valid : float, optional
         Windows with a smaller valid fraction give no novelty evidence ("new" column 0); at
-        least the lowest of `NOVELTY_LEVELS`.
+        least the lowest of `NOVELTY_LEVELS`. Default: 0.4 with purpose-built novelty features,
+        0.7 with generic ones (spectral features of a window filled across gaps carry the
+        splices: in the ``filter`` protocol, the leg's novelty evidence on known windows under
+        20% dropout beat every known class in 14-17% of windows 40-70% valid, against under 2%
+        of whole windows).
     novelty_calibration_windows : int
         Training windows (a seeded subsample) cut at each of `NOVELTY_LEVELS` to calibrate
         the novelty law of partly lost windows.
+    look_alike : float, optional
+        `FeatureNovelty`'s probability that a never-seen terrain looks known to this sensor
+        (default: `FeatureNovelty`'s, 0.5).
     random_state : int, Generator or None
     """
 
     def __init__(self, classifier: Any, *, novelty: bool = True, min_valid: float = 0.3,
-                 novelty_min_valid: float = 0.4, novelty_calibration_windows: int = 600,
-                 random_state: Any = None) -> None:
+                 novelty_min_valid: float | None = None, novelty_calibration_windows: int = 600,
+                 look_alike: float | None = None, random_state: Any = None) -> None:
         self.classifier = classifier
         self.novelty = novelty
         self.min_valid = min_valid
         self.novelty_min_valid = novelty_min_valid
         self.novelty_calibration_windows = novelty_calibration_windows
+        self.look_alike = look_alike
         self.random_state = random_state
 
     def _features(self, X: np.ndarray) -> np.ndarray:
@@ -379,7 +393,8 @@ class SensorModel:
                 v.append(valid_fraction(Xc))
                 groups.append(sub)
                 labels.append(y[sub])
-            self.novelty_ = FeatureNovelty(random_state=nov_rng).fit(
+            kw = {} if self.look_alike is None else {"look_alike": float(self.look_alike)}
+            self.novelty_ = FeatureNovelty(random_state=nov_rng, **kw).fit(
                 np.concatenate(F), np.concatenate(labels), valid=np.concatenate(v),
                 groups=np.concatenate(groups))
         return self
@@ -414,7 +429,10 @@ class SensorModel:
             P_ok /= P_ok.sum(axis=1, keepdims=True)
             out[ok, :-1] = posterior_to_loglik(P_ok, self.class_prior_)
             if self.novelty_ is not None:
-                nov = rel >= max(self.novelty_min_valid, float(self.novelty_.levels_[0]))
+                min_valid = self.novelty_min_valid
+                if min_valid is None:
+                    min_valid = 0.4 if hasattr(self.classifier_, "novelty_features") else 0.7
+                nov = rel >= max(min_valid, float(self.novelty_.levels_[0]))
                 out[ok, -1] = 0.0
                 if nov.any():
                     ratio = self.novelty_.log_ratio(self._features(fill_gaps(X[nov])), rel[nov])

@@ -280,3 +280,26 @@ def test_update_with_a_spread_beyond_float_range():
 def test_floor_with_a_spread_beyond_float_range():
     out = floor_loglik(np.array([[1e308, -1e308, 0.0]]), 0.05)
     assert np.all(np.isfinite(out))
+
+
+@FUZZ
+@given(st.integers(1, 3), st.integers(12, 300), st.data())
+def test_excursion_detector_flags_are_a_boolean_mask_for_any_signal(c, n, data):
+    """Any finite or lost (NaN) signal, including constant, quantised and huge ones: the
+    detector fits (or refuses with a ValueError naming the problem) and flags a boolean mask."""
+    from terrainest.filters import ExcursionDetector
+
+    values = st.one_of(st.floats(-1e6, 1e6, allow_nan=False), st.just(0.0), st.just(math.nan),
+                       st.floats(-1e100, 1e100, allow_nan=False))
+    train = data.draw(hnp.arrays(np.float64, (n, c), elements=values))
+    test = data.draw(hnp.arrays(np.float64, (data.draw(st.integers(1, 200)), c), elements=values))
+    det = ExcursionDetector(baseline_length=data.draw(st.integers(3, 51)))
+    try:
+        det.fit(train)
+    except ValueError as err:
+        assert "valid samples" in str(err)
+        assert np.isfinite(train).all(axis=1).sum() < 10
+        return
+    assert np.all(np.isfinite(det.upper_gate_)) and np.all(np.isfinite(det.lower_gate_))
+    flags = det.flags(test)
+    assert flags.shape == (test.shape[0],) and flags.dtype == bool

@@ -174,3 +174,40 @@ def test_bad_input(fitted):
     with pytest.raises(ValueError, match="two terrains"):
         one = {"s1": [synth([("a", 10.0)], 0)]}
         TerrainEstimator(sensors={"s1": SpectralFeatureClassifier()}).fit(one)
+    with pytest.raises(ValueError, match="look_alike names unknown sensors"):
+        TerrainEstimator(sensors={"s1": SpectralFeatureClassifier()},
+                         look_alike={"zz": 0.3}).fit({"s1": training()["s1"]})
+    with pytest.raises(ValueError, match=r"look_alike\['s1'\]"):
+        TerrainEstimator(sensors={"s1": SpectralFeatureClassifier()},
+                         look_alike={"s1": 1.5}).fit({"s1": training()["s1"]})
+
+
+def test_bumps_are_cut_out_before_measuring(fitted):
+    """Injected bumps are cut (marked lost) in what the models see, and the belief with cutting
+    beats the one without."""
+    import copy
+
+    course = [("a", 15.0), ("b", 15.0), ("c", 15.0)]
+    clean = course_recordings(course, 700)
+    bumped = {s: inject_faults(r, bumps=1.0, bump_amplitude=10.0, random_state=i)
+              for i, (s, r) in enumerate(clean.items())}
+    for s, rec in bumped.items():
+        cut = fitted._cut_mask(s, rec.signals)
+        onsets = [np.searchsorted(rec.t, f["start"]) for f in rec.meta["faults"] if f["kind"] == "bump"]
+        assert np.mean([cut[a:a + 10].any() for a in onsets]) >= 0.8
+        assert cut.mean() < 0.5  # the rest of the signal is kept
+        assert np.isnan(fitted._excised(s, rec).signals[cut]).all()
+    uncut = copy.deepcopy(fitted)
+    uncut.excisers_ = {}
+    with_cut, without = fitted.run(bumped).accuracy(settle=3.0), uncut.run(bumped).accuracy(settle=3.0)
+    assert with_cut >= 0.95 and with_cut > without  # here 1.0 vs 0.84
+    assert fitted.models_["s1"].novelty_.levels_[0] < 0.95  # cut windows have a novelty law
+
+
+def test_look_alike_reaches_the_named_sensor_only():
+    est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
+                                    "s2": SpectralFeatureClassifier(n_bands=8)},
+                           window=1.0, auto_label=False, look_alike={"s1": 0.2}, random_state=0)
+    est.fit(training(seconds=30.0))
+    assert est.models_["s1"].novelty_.look_alike == 0.2
+    assert est.models_["s2"].novelty_.look_alike == 0.5
