@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.ndimage import median_filter
+from numpy.lib.stride_tricks import sliding_window_view
 
 __all__ = ["ExcursionDetector"]
 
@@ -53,6 +53,28 @@ def _hold_last(y: np.ndarray) -> np.ndarray:
         idx[:first] = first
         out[:, j] = col[idx]
     return out
+
+
+def _running_median(x: np.ndarray, size: int) -> np.ndarray:
+    """Centred running median over `size` (odd) samples per column, edges padded with the end
+    values; evaluated every ``size // 20`` samples and linearly interpolated in between (the
+    baseline and scale vary over seconds, so this loses nothing and is ~20x faster).
+
+    Validated against `scipy.ndimage.median_filter` (``mode="nearest"``): equal at the
+    evaluation points, within the local variation between them (tests)."""
+    n = x.shape[0]
+    half = size // 2
+    stride = max(1, size // 20)
+    if n <= 4 * stride:  # too short to interpolate: every sample
+        stride = 1
+    centres = np.unique(np.append(np.arange(0, n, stride), n - 1))
+    padded = np.pad(x, ((half, half), (0, 0)), mode="edge")
+    windows = sliding_window_view(padded, size, axis=0)  # (n, c, size), a view
+    at = np.median(windows[centres], axis=-1)  # (m, c)
+    if centres.size == n:
+        return at
+    idx = np.arange(n)
+    return np.stack([np.interp(idx, centres, at[:, j]) for j in range(x.shape[1])], axis=1)
 
 
 class ExcursionDetector:
@@ -106,9 +128,9 @@ class ExcursionDetector:
         """Excursion from the baseline and running scale, both (n, c); lost samples held."""
         size = int(self.baseline_length) | 1
         held = _hold_last(y)
-        base = median_filter(held, size=(size, 1), mode="nearest")
+        base = _running_median(held, size)
         dev = held - base
-        scale = _MAD_TO_SD * median_filter(np.abs(dev), size=(size, 1), mode="nearest")
+        scale = _MAD_TO_SD * _running_median(np.abs(dev), size)
         if floor is not None:
             scale = np.maximum(scale, floor[None, :])
         return dev, scale

@@ -90,3 +90,21 @@ def test_quantised_quiet_signal_does_not_divide_by_zero():
     det = ExcursionDetector().fit(y)
     assert np.all(np.isfinite(det.upper_gate_)) and np.all(det.scale_floor_ > 0)
     assert det.flags(y).mean() < 0.2
+
+
+def test_running_median_agrees_with_scipy_median_filter():
+    from scipy.ndimage import median_filter
+
+    from terrainest.filters.excursion import _running_median
+
+    rng = np.random.default_rng(5)
+    x = np.cumsum(rng.normal(size=(3000, 2)), axis=0) * 0.01 + rng.normal(size=(3000, 2))
+    ref = median_filter(x, size=(201, 1), mode="nearest")
+    got = _running_median(x, 201)
+    at = np.arange(0, 3000, 10)
+    np.testing.assert_allclose(got[at], ref[at], atol=1e-12)  # exact at the evaluation points
+    inner = slice(100, -100)  # away from the padded ends, where the median moves fastest
+    # between them within the running median's own sampling error (1.25 sd / sqrt(201) = 0.09 sd)
+    assert np.max(np.abs(got - ref)[inner]) < 0.2 * np.std(x)
+    short = x[:7]
+    np.testing.assert_allclose(_running_median(short, 201), median_filter(short, size=(201, 1), mode="nearest"))
