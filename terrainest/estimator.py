@@ -111,9 +111,10 @@ class TerrainEstimator:
     look_alike : dict of str -> float, optional
         Per sensor, the probability that a never-seen terrain looks known to it
         (`terrainest.measurement.FeatureNovelty`; default 0.5). Smaller is bolder: 0.3 for the
-        whisker raises the ``filter`` protocol's new-terrain recall from 82% to 90% (seed 0)
-        but, with little training data, lets a poorly generalising sensor call known terrain
-        new (tests/terrainest/test_faults_protocol.py's 30 s training: fused 55% vs 81%).
+        whisker raised the ``filter`` protocol's new-terrain recall from 82% to 90% (seed 0,
+        measured before the running median was strided) but, with little training data, lets a
+        poorly generalising sensor call known terrain new (the 30 s training of
+        tests/terrainest/test_faults_protocol.py: fused 55% against 81%).
     random_state : int, Generator or None
 
     Attributes
