@@ -283,15 +283,22 @@ class TerrainEstimator:
             out[name] = make(signals, False)  # the learned gate does the calibrating
         return out
 
-    def _cut_mask(self, sensor: str, signals: np.ndarray) -> np.ndarray:
+    def _pooled_flags(self, sensor: str, signals: np.ndarray) -> Any:
+        """The pooled observer's flags over `signals` (n, c), or None without an observer."""
+        pooled = self.observers_.get(sensor, {}).get("")
+        return None if pooled is None else pooled.flags(signals)
+
+    def _cut_mask(self, sensor: str, signals: np.ndarray, pooled_flags: Any = None) -> np.ndarray:
         """Time steps to cut out of `signals` (n, c) as bumps, shape (n,) bool (none without
-        `excise`)."""
+        `excise`); `pooled_flags` are the pooled observer's flags over `signals` when computed
+        already."""
         bad = np.zeros(signals.shape[0], dtype=bool)
         if sensor in self.excisers_:
             bad |= self.excisers_[sensor].flags(signals)
-            pooled = self.observers_.get(sensor, {}).get("")
-            if pooled is not None:
-                bad |= pooled.flags(signals).bump.any(axis=1)
+            if pooled_flags is None:
+                pooled_flags = self._pooled_flags(sensor, signals)
+            if pooled_flags is not None:
+                bad |= pooled_flags.bump.any(axis=1)
         return bad
 
     def _excised(self, sensor: str, rec: Recording, cut: np.ndarray | None = None) -> Recording:
@@ -447,27 +454,33 @@ class TerrainEstimator:
         return r.min(axis=1) if obs.channel_reduce == "min" else r.mean(axis=1)
 
     def _stream_reliability(self, sensor: str, rec: Recording, starts: np.ndarray,
-                            cut: np.ndarray | None = None) -> np.ndarray:
+                            cut: np.ndarray | None = None,
+                            flags: dict[str, Any] | None = None) -> np.ndarray:
         """Observer reliability of the windows at `starts` under every hypothesis, shape (n, H),
         from one pass of each observer over the (uncut) recording; `cut` marks the time steps
-        cut out as bumps."""
+        cut out as bumps; `flags` caches each observer's flags over the recording (by key)."""
         fs = rec.sample_rate
         length = max(1, int(round(self.window * fs)))
         a = np.searchsorted(rec.t, starts - 1e-9 / fs, side="left")
         b = np.minimum(a + length, rec.n_samples)
         keys = self._observer_keys(sensor)
+        flags = {} if flags is None else flags
         cols = {}
         for key in dict.fromkeys(keys):
             obs = self.observers_[sensor][key]
-            cols[key] = self._window_reliability(obs, obs.flags(rec.signals), a, b, length, cut)
+            if flags.get(key) is None:
+                flags[key] = obs.flags(rec.signals)
+            cols[key] = self._window_reliability(obs, flags[key], a, b, length, cut)
         return np.stack([cols[k] for k in keys], axis=1)
 
     def _observed_reliability(self, sensor: str, extended: np.ndarray, length: int,
-                              cuts: np.ndarray | None = None) -> np.ndarray:
+                              cuts: np.ndarray | None = None,
+                              pooled: Sequence[Any] | None = None) -> np.ndarray:
         """Observer reliability under every hypothesis of windows given with their lead-in,
         shape (n, H); `extended` is (n, n_channels, lead + length), uncut, and only the last
         `length` samples count (the lead-in lets the observers' filters settle); `cuts`
-        (n, lead + length) marks the time steps cut out as bumps."""
+        (n, lead + length) marks the time steps cut out as bumps; `pooled` (n,) holds the pooled
+        observer's flags over each window from its first recorded sample, when computed already."""
         keys = self._observer_keys(sensor)
         n = extended.shape[0]
         out = np.ones((n, len(keys)))
@@ -482,21 +495,24 @@ class TerrainEstimator:
             cols = {}
             for key in dict.fromkeys(keys):
                 obs = self.observers_[sensor][key]
-                cols[key] = self._window_reliability(obs, obs.flags(sig), a, b, length, cut)[0]
+                fl = pooled[i] if key == "" and pooled is not None else None
+                fl = obs.flags(sig) if fl is None else fl
+                cols[key] = self._window_reliability(obs, fl, a, b, length, cut)[0]
             out[i] = [cols[k] for k in keys]
         return out
 
     def _measure(self, panels: Mapping[str, np.ndarray],
                  extended: Mapping[str, np.ndarray] | None = None,
                  observed: Mapping[str, np.ndarray] | None = None,
-                 cuts: Mapping[str, np.ndarray] | None = None) -> dict[str, dict[str, np.ndarray]]:
+                 cuts: Mapping[str, np.ndarray] | None = None,
+                 pooled: Mapping[str, Sequence[Any]] | None = None) -> dict[str, dict[str, np.ndarray]]:
         """Every sensor's log-likelihoods, valid fractions and observer reliabilities for a batch
         of windows (the parts of a measurement that do not depend on the belief).
 
         `extended` holds the same windows with their lead-in, for the disturbance observers
         (the streaming path); `observed` holds their reliabilities computed already (the batch
         path, from one pass over each recording); `cuts` the time steps of `extended` cut out
-        as bumps. Per sensor: ``loglik`` (n, H) with NaN rows
+        as bumps, and `pooled` the pooled observer's flags over them. Per sensor: ``loglik`` (n, H) with NaN rows
         where missing, ``valid`` (n,) and ``observed`` (n, H) or None.
         """
         out: dict[str, dict[str, np.ndarray]] = {}
@@ -515,7 +531,8 @@ class TerrainEstimator:
                 obs = observed[s]
             elif extended is not None and s in extended:
                 obs = self._observed_reliability(s, extended[s], X.shape[2],
-                                                 None if cuts is None else cuts.get(s))
+                                                 None if cuts is None else cuts.get(s),
+                                                 None if pooled is None else pooled.get(s))
             out[s] = {"loglik": ll, "valid": valid, "observed": obs}
         return out
 
@@ -690,12 +707,13 @@ class TerrainEstimator:
             self.reset()
         starts = window_grid(recordings, self.window, self._step)
         panels, observed, truth = {}, {}, None
-        cuts = {s: self._cut_mask(s, rec.signals) for s, rec in recordings.items()}
+        flags = {s: {"": self._pooled_flags(s, rec.signals)} for s, rec in recordings.items()}
+        cuts = {s: self._cut_mask(s, rec.signals, flags[s][""]) for s, rec in recordings.items()}
         for s, rec in recordings.items():
             X, y = windows_at(self._excised(s, rec, cuts[s]), starts, self.window)
             panels[s] = X
             if s in self.observers_:
-                observed[s] = self._stream_reliability(s, rec, starts, cuts[s])
+                observed[s] = self._stream_reliability(s, rec, starts, cuts[s], flags[s])
             truth = y if truth is None else np.where(truth == "", y, truth)
         rows = []
         offset, meas = 0, self._measure(panels, observed=observed)
@@ -707,8 +725,8 @@ class TerrainEstimator:
             if out["event"] is not None:
                 out["event"].update({"window": k, "t": float(starts[k] + self.window)})
                 if k + 1 < starts.size:  # the models changed: measure the rest anew
-                    observed = {s: self._stream_reliability(s, recordings[s], starts, cuts[s])
-                                for s in observed}
+                    observed = {s: self._stream_reliability(s, recordings[s], starts, cuts[s],
+                                                            flags[s]) for s in observed}
                     offset, meas = k + 1, self._measure({s: panels[s][k + 1:] for s in panels},
                                                         observed={s: v[k + 1:] for s, v in observed.items()})
             rows.append(out)
@@ -810,19 +828,24 @@ class TerrainEstimator:
                   for s in self.sensor_names_):
             k = self._n_windows
             a = {s: start(s, k) - self._dropped[s] for s in self.sensor_names_}
-            panel, ext, cuts = {}, {}, {}
+            panel, ext, cuts, pooled = {}, {}, {}, {}
             for s in self.sensor_names_:
                 joined = np.concatenate([self._history[s], self._stream[s][: a[s] + lengths[s]]])
                 block = joined[joined.shape[0] - leads[s] - lengths[s]:]
                 cut = np.zeros(block.shape[0], dtype=bool)
                 valid = ~np.isnan(block).all(axis=1)  # before the recording began: all NaN
+                first = int(np.argmax(valid))
+                fl = None
                 if s in self.excisers_ and valid.any():  # bumps in the window and its lead-in
-                    first = int(np.argmax(valid))
-                    cut[first:] = self._cut_mask(s, block[first:])
+                    fl = self._pooled_flags(s, block[first:])
+                    cut[first:] = self._cut_mask(s, block[first:], fl)
                 panel[s] = np.where(cut[:, None], np.nan, block)[leads[s]:].T[None]
                 if s in self.observers_:
+                    # the observers start where `_observed_reliability` does: at the first
+                    # recorded sample, but no later than the window's own start
                     ext[s], cuts[s] = block.T[None], cut[None]
-            total, _, _ = self._combine(self._measure(panel, ext, cuts=cuts), 0)
+                    pooled[s] = [fl if first <= leads[s] else None]
+            total, _, _ = self._combine(self._measure(panel, ext, cuts=cuts, pooled=pooled), 0)
             results.append(self._advance(total, {s: panel[s][0] for s in panel}))
             self._n_windows += 1
             for s in self.sensor_names_:  # keep the lead-in, drop what no later window needs
