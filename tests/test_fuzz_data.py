@@ -7,28 +7,21 @@ that a ValueError/TypeError names the problem. Bounded, derandomised examples.
 
 from __future__ import annotations
 
-import os
-
 import io
 import json
 import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, example, given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from fuzzing import fuzz_settings
 from terrainest import Recording, load_model, load_recording, read_csv, save_model
 from terrainest.recording import _write_npz
 
-def fuzz_examples(default: int) -> int:
-    """Examples per property; ``$TERRAINEST_FUZZ_SCALE`` multiplies them (CI's deeper run)."""
-    return max(1, round(default * float(os.environ.get("TERRAINEST_FUZZ_SCALE", "1"))))
-
-
-FUZZ = settings(max_examples=fuzz_examples(40), deadline=None, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+FUZZ = fuzz_settings(40, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 names = st.text(alphabet="abcdefghijklmnopqrstuvwxyz_0123456789", min_size=1, max_size=8)
 finite = st.floats(-1e12, 1e12, allow_nan=False, allow_infinity=False)

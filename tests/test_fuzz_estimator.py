@@ -9,8 +9,6 @@ was wrong, and a refused call leaves the estimator's state alone. Bounded, deran
 
 from __future__ import annotations
 
-import os
-
 import math
 
 import numpy as np
@@ -18,15 +16,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fuzzing import fuzz_examples, fuzz_settings
 from terrainest import Recording, SpectralFeatureClassifier, TerrainEstimator
 from terrainest.physics.sensors import inject_faults
 
-def fuzz_examples(default: int) -> int:
-    """Examples per property; ``$TERRAINEST_FUZZ_SCALE`` multiplies them (CI's deeper run)."""
-    return max(1, round(default * float(os.environ.get("TERRAINEST_FUZZ_SCALE", "1"))))
-
-
-FUZZ = settings(max_examples=fuzz_examples(30), deadline=None, derandomize=True, database=None)
+FUZZ = fuzz_settings(30)
 
 TERRAINS = ("floor", "sand", "grass")
 RATES = {"imu": 50.0, "motor": 100.0}

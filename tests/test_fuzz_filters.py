@@ -7,16 +7,15 @@ derandomised, so the run is deterministic and fast.
 
 from __future__ import annotations
 
-import os
-
 import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from fuzzing import fuzz_settings
 from terrainest.filters import (
     TerrainFilter,
     floor_loglik,
@@ -26,12 +25,7 @@ from terrainest.filters import (
     temper,
 )
 
-def fuzz_examples(default: int) -> int:
-    """Examples per property; ``$TERRAINEST_FUZZ_SCALE`` multiplies them (CI's deeper run)."""
-    return max(1, round(default * float(os.environ.get("TERRAINEST_FUZZ_SCALE", "1"))))
-
-
-FUZZ = settings(max_examples=fuzz_examples(50), deadline=None, derandomize=True, database=None)
+FUZZ = fuzz_settings(50)
 
 # Log-likelihood entries: moderate and huge finite values and -inf (a ruled-out hypothesis).
 # Spreads beyond ~1.8e308 overflow `x - max(x)`; that case has its own test below.

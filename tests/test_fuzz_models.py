@@ -9,8 +9,6 @@ invalid one a ValueError/TypeError whose message names the problem. Bounded, der
 
 from __future__ import annotations
 
-import os
-
 import math
 
 import numpy as np
@@ -19,6 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from fuzzing import fuzz_examples, fuzz_settings
 from terrainest import (
     EchoStateClassifier,
     EigenFeatureClassifier,
@@ -30,12 +29,7 @@ from terrainest import (
     StdDevClassifier,
 )
 
-def fuzz_examples(default: int) -> int:
-    """Examples per property; ``$TERRAINEST_FUZZ_SCALE`` multiplies them (CI's deeper run)."""
-    return max(1, round(default * float(os.environ.get("TERRAINEST_FUZZ_SCALE", "1"))))
-
-
-FUZZ = settings(max_examples=fuzz_examples(30), deadline=None, derandomize=True, database=None)
+FUZZ = fuzz_settings(30)
 
 C, L = 3, 40  # channels and window length of the training panels
 
