@@ -9,7 +9,11 @@ Each entry is a median over repeats, measured in this process (one core unless s
   alone (streaming); ``eigen_batch_window_us``: the same per window in batches of 256;
 - ``whisker_rtf`` / ``leg_rtf``: simulated seconds per wall-clock second of the two rigs;
 - ``dataset_1_worker_rtf`` / ``dataset_2_workers_rtf``: simulated seconds per wall second of
-  `terrainest dataset` with one and two worker processes (includes process start-up).
+  `terrainest dataset` with one and two worker processes (includes process start-up);
+- ``estimator_fit_s`` / ``estimator_fit_no_excise_s``: `TerrainEstimator.fit` on the IMU of 70%
+  of the BorealTC runs (the ``borealtc`` protocol's IMU estimator) with and without cutting
+  bumps out; ``estimator_run_window_us``: `TerrainEstimator.run` per window on the other runs
+  (skipped when the BorealTC recordings are not found).
 """
 
 from __future__ import annotations
@@ -22,7 +26,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ["run_benchmarks", "machine", "GOALS"]
+__all__ = ["run_benchmarks", "machine", "GOALS", "BENCHMARKS"]
+
+#: The names `run_benchmarks` (``terrainest bench --only``) accepts.
+BENCHMARKS = ("esn", "filter", "eigen", "whisker", "leg", "dataset", "estimator")
 
 #: The goals the issues set, as (key, comparison, value) for the report.
 GOALS: dict[str, tuple[str, float]] = {
@@ -82,9 +89,45 @@ def _dataset_rtf(workers: int, seconds: float) -> float:
     return total / (time.perf_counter() - t0)
 
 
+def _estimator_benchmark(quick: bool) -> dict[str, Any] | None:
+    """Fit and run times of the ``borealtc`` protocol's IMU estimator; None without the data."""
+    from terrainest.borealtc import load_borealtc
+    from terrainest.estimator import TerrainEstimator
+    from terrainest.models.spectral import SpectralFeatureClassifier
+
+    try:
+        runs = load_borealtc(None)
+    except ValueError:
+        return None
+    order = np.random.default_rng(0).permutation(len(runs))
+    if quick:
+        order = order[:20]
+    n_train = int(round(0.7 * order.size))
+    train = [runs[i].imu for i in order[:n_train]]
+    test = [runs[i].imu for i in order[n_train:]]
+    out: dict[str, Any] = {"train_runs": len(train), "test_runs": len(test)}
+    for excise in (True, False):
+        est = TerrainEstimator(sensors={"imu": SpectralFeatureClassifier()}, window=3.0, hop=1.5,
+                               new_terrain=False, expected_duration=300.0, auto_label=False,
+                               max_per_class=100000, excise=excise, random_state=0)
+        t0 = time.perf_counter()
+        est.fit({"imu": train})
+        out["fit_s" if excise else "fit_no_excise_s"] = time.perf_counter() - t0
+        if excise:
+            t0 = time.perf_counter()
+            n = sum(est.run({"imu": rec}).t.size for rec in test)
+            out["run_window_us"] = 1e6 * (time.perf_counter() - t0) / max(n, 1)
+            out["run_windows"] = n
+    return out
+
+
 def run_benchmarks(*, quick: bool = False, only: list[str] | None = None,
                    progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Measure every benchmark; returns ``{"results": {key: value}, "machine": {...}}``."""
+    if only is not None:
+        unknown = sorted(set(only) - set(BENCHMARKS))
+        if unknown or not only:
+            raise ValueError(f"unknown benchmarks {unknown}; choose from {', '.join(BENCHMARKS)}")
     results: dict[str, Any] = {}
     details: dict[str, Any] = {}
 
@@ -140,6 +183,16 @@ def run_benchmarks(*, quick: bool = False, only: list[str] | None = None,
         results["dataset_1_worker_rtf"] = _dataset_rtf(1, seconds)
         results["dataset_2_workers_rtf"] = _dataset_rtf(2, seconds)
         results["dataset_scaling"] = results["dataset_2_workers_rtf"] / results["dataset_1_worker_rtf"]
+    if want("estimator"):
+        say("TerrainEstimator fit and run on the BorealTC IMU")
+        r = _estimator_benchmark(quick)
+        if r is None:
+            details["estimator"] = "skipped: BorealTC recordings not found (set $TERRAINEST_BOREALTC)"
+        else:
+            results["estimator_fit_s"] = float(r["fit_s"])
+            results["estimator_fit_no_excise_s"] = float(r["fit_no_excise_s"])
+            results["estimator_run_window_us"] = float(r["run_window_us"])
+            details["estimator"] = r
     goals = {}
     for key, (op, value) in GOALS.items():
         if key in results:
@@ -151,7 +204,8 @@ def run_benchmarks(*, quick: bool = False, only: list[str] | None = None,
 
 def format_table(report: dict[str, Any]) -> str:
     """The report as a table for people."""
-    units = {"_us": "microseconds", "_rtf": "x real time", "speedup": "x", "scaling": "x"}
+    units = {"_us": "microseconds", "_rtf": "x real time", "speedup": "x", "scaling": "x",
+             "_s": "seconds"}
     lines = [f"{'benchmark':32s} {'value':>12s}  {'unit':14s} goal"]
     for key, value in report["results"].items():
         unit = next((u for suffix, u in units.items() if key.endswith(suffix) or suffix in key), "")

@@ -503,7 +503,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Measure every speed claim: medians over repeats, the machine "
                                    "described; a table for people, JSON for machines.")
     p.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs")
-    p.add_argument("--only", help="comma-separated subset: esn,filter,eigen,whisker,leg,dataset")
+    p.add_argument("--only", help="comma-separated subset: esn,filter,eigen,whisker,leg,dataset,estimator")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_bench)
     return parser

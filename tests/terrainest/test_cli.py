@@ -151,3 +151,23 @@ def test_train_and_evaluate_a_model(tmp_path, capsys):
     assert "needs --model" in capsys.readouterr().err
     assert main(["train", "--data", str(tmp_path), "--out", str(tmp_path / "x.npz")]) == 2
     assert "not a dataset folder" in capsys.readouterr().err
+
+
+def test_bench_refuses_unknown_benchmarks(capsys):
+    assert main(["bench", "--only", "filter,warp"]) == 2
+    err = capsys.readouterr().err
+    assert "warp" in err and "estimator" in err
+
+
+@pytest.mark.slow
+def test_bench_estimator_on_borealtc(borealtc_dir, monkeypatch):
+    """The estimator benchmark fits and runs the borealtc protocol's IMU estimator."""
+    from terrainest.bench import run_benchmarks
+
+    monkeypatch.setenv("TERRAINEST_BOREALTC", str(borealtc_dir))
+    report = run_benchmarks(quick=True, only=["estimator"])
+    r = report["results"]
+    assert r["estimator_fit_s"] > 0 and r["estimator_fit_no_excise_s"] > 0
+    assert 0 < r["estimator_run_window_us"] < 1e6
+    assert report["details"]["estimator"]["train_runs"] == 14
+    assert report["details"]["estimator"]["run_windows"] > 0
