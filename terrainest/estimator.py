@@ -12,9 +12,13 @@ These are made robust where model outputs become likelihoods:
 2. tempering by the window's reliability (its valid-sample fraction), so a half-lost window
    counts half and a lost one not at all;
 3. tempering by a per-sensor fusion weight learned in `fit` from out-of-fold predictions (the
-   exponent that minimises the log loss of the fused per-window posterior), so a miscalibrated
-   or correlated sensor is discounted instead of multiplied in blindly. A sensor whose weight
-   comes out 0 does not count.
+   exponent that minimises the log loss of the fused per-window posterior; folds are whole
+   recordings when there are enough, `terrainest.fusion`), so a miscalibrated or correlated
+   sensor is discounted instead of multiplied in blindly. A sensor whose weight comes out 0
+   does not count. The fused weights are then checked: the filter runs over random courses
+   spliced from held-out stretches, and when one sensor alone is more accurate there than the
+   fusion (its errors persist along runs, which the per-window loss cannot see), that sensor
+   alone is used (`fusion_check_`).
 
 The sum over sensors goes to a `terrainest.filters.TerrainFilter` (exact Bayes on what it is
 given, sticky transitions from ``expected_duration``). When "new" is the most probable
@@ -37,8 +41,10 @@ from terrainest.belief import PROPERTY_NAMES, BeliefTrace, catalogue_properties
 from terrainest.filters.disturbance import DisturbanceObserver
 from terrainest.filters.excursion import ExcursionDetector
 from terrainest.filters.likelihood import floor_loglik
+from terrainest.filters.looks import look_prior, new_loglik, predict_looks
 from terrainest.filters.properties import PropertyFilter
 from terrainest.filters.terrain_filter import TerrainFilter
+from terrainest.fusion import course_indices, filtered_accuracy, fold_ids, fusion_weights
 from terrainest.measurement import SensorModel
 from terrainest.recording import Recording
 
@@ -115,6 +121,18 @@ class TerrainEstimator:
         measured before the running median was strided) but, with little training data, lets a
         poorly generalising sensor call known terrain new (the 30 s training of
         tests/terrainest/test_faults_protocol.py: fused 55% against 81%).
+    look_memory : float
+        Probability in [0, 1] that a never-seen terrain's look is kept from one window to the
+        next (`terrainest.filters.looks`): under "new", each sensor's look (like which known
+        class, or like none) is a latent of the terrain, filtered alongside it. Held (1), a
+        sensor that sees a never-seen carpet as floor stops voting against "new" once its look
+        is learnt, and the sensor that tells the carpet apart decides; drawn afresh every window
+        (0, the default), every window is scored by the per-window look-alike mixture. Measured
+        with ``terrainest evaluate --protocol filter --seed 0`` (never-seen carpet called new /
+        false "new" on known terrain in the same courses): 0: 72.6% / 2.5%; 0.5: 89.7% / 7.4%;
+        1: 93.9% / 9.7%. Held looks let a sensor's run of unusual windows on a known terrain
+        (there, the whisker on grass) call "new" without the other sensor's veto, so the default
+        stays 0.
     random_state : int, Generator or None
 
     Attributes
@@ -123,6 +141,11 @@ class TerrainEstimator:
         Known classes, including created ones.
     models_ : dict of str -> SensorModel
     fusion_weights_ : dict of str -> float
+    fusion_check_ : dict or None
+        With learnt weights and several sensors: the filtered accuracy (``filtered_accuracy``)
+        of the fused weights and of every sensor alone over random courses of held-out windows,
+        the folds used (``folds``: whole recordings or time blocks) and which was kept
+        (``chosen``: "fused", or the sensor alone that beat the fusion).
     excisers_ : dict of str -> ExcursionDetector
         Per sensor (when `excise`).
     observers_ : dict of str -> dict of str -> DisturbanceObserver
@@ -138,7 +161,8 @@ class TerrainEstimator:
                  fusion_weights: "str | Mapping[str, float]" = "auto", auto_label: bool = True,
                  min_new_windows: int = 30, retrain_every: int = 20, max_per_class: int = 500,
                  n_folds: int = 3, disturbance: bool = True, excise: bool = True,
-                 look_alike: Mapping[str, float] | None = None, random_state: Any = None) -> None:
+                 look_alike: Mapping[str, float] | None = None, look_memory: float = 0.0,
+                 random_state: Any = None) -> None:
         self.sensors = sensors
         self.window = window
         self.hop = hop
@@ -154,6 +178,7 @@ class TerrainEstimator:
         self.disturbance = disturbance
         self.excise = excise
         self.look_alike = look_alike
+        self.look_memory = look_memory
         self.random_state = random_state
 
     # -- validation -------------------------------------------------------------------------------
@@ -171,6 +196,9 @@ class TerrainEstimator:
             for name, v in self.look_alike.items():
                 if not (isinstance(v, (int, float)) and 0.0 <= v < 1.0):
                     raise ValueError(f"look_alike[{name!r}] must be in [0, 1), got {v!r}")
+        lm = self.look_memory
+        if isinstance(lm, bool) or not (isinstance(lm, (int, float)) and 0.0 <= lm <= 1.0):
+            raise ValueError(f"look_memory must be a probability in [0, 1], got {lm!r}")
         if not (0 < self.floor < 1):
             raise ValueError(f"floor must be in (0, 1), got {self.floor!r}")
         for name in ("min_new_windows", "retrain_every", "max_per_class", "n_folds"):
@@ -349,6 +377,9 @@ class TerrainEstimator:
         return model.fit(X, y)
 
     def _learn_fusion(self, panels: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> dict[str, float]:
+        """Fusion weights from out-of-fold predictions (`terrainest.fusion`), checked by the
+        filter on courses of held-out windows against every sensor alone."""
+        self.fusion_check_ = None
         if isinstance(self.fusion_weights, Mapping):
             weights = {s: float(self.fusion_weights.get(s, 1.0)) for s in self.sensor_names_}
             for s, w in weights.items():
@@ -360,22 +391,17 @@ class TerrainEstimator:
         # Out-of-fold class log-likelihoods of every sensor, keyed by (recording, start).
         oof: dict[str, dict[tuple[int, int], np.ndarray]] = {}
         labels: dict[tuple[int, int], str] = {}
+        kinds = set()
         for s in self.sensor_names_:
             X, y, keys = panels[s]
-            # contiguous time blocks of every recording, so each fold holds every terrain and
-            # neighbouring (correlated) windows rarely straddle training and test
-            folds = np.zeros(len(keys), dtype=int)
-            for r in np.unique(keys[:, 0]):
-                sel = keys[:, 0] == r
-                t = keys[sel, 1]
-                span = max(t.max() - t.min(), 1)
-                folds[sel] = np.minimum((self.n_folds * (t - t.min())) // (span + 1), self.n_folds - 1)
+            folds, kind = fold_ids(keys, y, self.n_folds)
+            kinds.add(kind)
             oof[s] = {}
             for f in range(self.n_folds):
                 test = folds == f
                 train = ~test
                 if not test.any() or len(np.unique(y[train])) != len(self.classes_):
-                    continue  # this fold lacks a class: skip (by-class split below covers it)
+                    continue  # this fold lacks a class
                 model = SensorModel(self._sensor_specs()[s], novelty=False,
                                     random_state=int(self._rng.integers(2**31))).fit(X[train], y[train])
                 ll, _ = model.log_likelihoods(X[test])
@@ -386,25 +412,30 @@ class TerrainEstimator:
         common = set.intersection(*(set(d) for d in oof.values())) if oof else set()
         if len(common) < 20:
             return {s: 1.0 for s in self.sensor_names_}
-        keys = sorted(common)
-        y = np.array([self.classes_.index(labels[k]) for k in keys])
-        L = {s: floor_loglik(np.array([oof[s][k] for k in keys]), self.floor) for s in self.sensor_names_}
-        grid = (0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
-
-        def loss(weights: dict[str, float]) -> float:
-            tot = sum(weights[s] * np.nan_to_num(L[s]) for s in self.sensor_names_)
-            tot = tot - tot.max(axis=1, keepdims=True)
-            logp = tot - np.log(np.exp(tot).sum(axis=1, keepdims=True))
-            return float(-logp[np.arange(len(y)), y].mean())
-
-        weights = {s: 1.0 for s in self.sensor_names_}
-        for _ in range(3):  # coordinate descent over the grid
-            for s in self.sensor_names_:
-                best = min(grid, key=lambda w: loss({**weights, s: w}))
-                weights[s] = best
-        if all(w == 0 for w in weights.values()):
-            weights = {s: 1.0 for s in self.sensor_names_}
-        return weights
+        keys = np.array(sorted(common))
+        y = np.array([self.classes_.index(labels[tuple(k)]) for k in keys])
+        L = {s: np.nan_to_num(floor_loglik(np.array([oof[s][tuple(k)] for k in keys]), self.floor))
+             for s in self.sensor_names_}
+        weights = fusion_weights(L, y)
+        if len(self.sensor_names_) < 2 or np.unique(y).size < 2:
+            return weights
+        # Fusion must not be worse than the best sensor alone: the filter's accuracy over
+        # random courses of held-out stretches (segments as long as `expected_duration` on
+        # average) sees errors that persist along a run, which the per-window loss does not.
+        idx = course_indices(keys, y, step_ms=1000.0 * self._step,
+                             mean_windows=self.expected_duration / self._step,
+                             n_windows=min(2 * len(y), 20000), random_state=self._rng)
+        candidates = {"fused": weights}
+        for s in self.sensor_names_:  # each sensor alone, with the weight it would get alone
+            alone = fusion_weights({s: L[s]}, y)[s]
+            candidates[s] = {t: (alone if t == s else 0.0) for t in self.sensor_names_}
+        acc = {name: filtered_accuracy(L, y, w, idx, expected_duration=self.expected_duration,
+                                       dt=self._step) for name, w in candidates.items()}
+        best = max(self.sensor_names_, key=lambda s: acc[s])
+        chosen = best if acc[best] > acc["fused"] else "fused"
+        self.fusion_check_ = {"folds": " and ".join(sorted(kinds)), "filtered_accuracy": acc,
+                              "chosen": chosen, "courses_windows": int(idx.size)}
+        return candidates[chosen]
 
     # -- streaming state ----------------------------------------------------------------------------
     def _check_fitted(self) -> None:
@@ -423,6 +454,7 @@ class TerrainEstimator:
         if not hasattr(self, "_created"):
             self._created: dict[str, dict[str, list[np.ndarray]]] = {}
         self._new_streak = 0
+        self._looks: dict[str, np.ndarray] = {}
         self._last_map: str | None = None
         self._stream: dict[str, np.ndarray] = {}
         self._history: dict[str, np.ndarray] = {}
@@ -516,9 +548,14 @@ class TerrainEstimator:
         where missing, ``valid`` (n,) and ``observed`` (n, H) or None.
         """
         out: dict[str, dict[str, np.ndarray]] = {}
+        memory = getattr(self, "look_memory", 0.0) > 0 and self.new_terrain  # files before it: 0
         for s, X in panels.items():
             model = self.models_[s]
-            ll, valid = model.log_likelihoods(X)
+            nov = getattr(model, "novelty_", None)
+            # with look memory the "new" column is the evidence of looking like no known class;
+            # the chance of looking like one is held in the look prior
+            ll, valid = model.log_likelihoods(X, look_alike=0.0) if memory and nov is not None \
+                else model.log_likelihoods(X)
             order = [list(model.classes_).index(k) for k in self.classes_]
             ll = np.concatenate([ll[:, order], ll[:, -1:]], axis=1)
             if not self.new_terrain:
@@ -534,6 +571,11 @@ class TerrainEstimator:
                                                  None if cuts is None else cuts.get(s),
                                                  None if pooled is None else pooled.get(s))
             out[s] = {"loglik": ll, "valid": valid, "observed": obs}
+            if memory:
+                # a sensor without a novelty model cannot see that a terrain is new: to it a new
+                # terrain always looks like a known one
+                out[s]["look_prior"] = look_prior(model.class_prior_[order],
+                                                  1.0 if nov is None else nov.look_alike)
         return out
 
     def _combine(self, meas: Mapping[str, dict[str, np.ndarray]], j: int) -> tuple[Any, dict, dict]:
@@ -542,14 +584,25 @@ class TerrainEstimator:
         Each sensor's reliability is the smaller of its valid fraction and its observers'
         reliability expected under the predicted belief; unreliable windows give no novelty
         evidence; the row is floored, tempered by fusion weight times reliability, and summed.
+        With look memory, the "new" entry is the likelihood under the sensor's predicted look
+        belief, which this call then updates (`terrainest.filters.looks`).
         Returns ``(total or None, per-sensor floored rows, per-sensor weights)``.
         """
-        pred = self.filter_.posterior @ self.filter_.transition_matrix
+        post = self.filter_.posterior
+        A = self.filter_.transition_matrix
+        pred = post @ A
+        if self.new_terrain:  # the mass that stays on a new terrain and that enters one
+            stay, enter = float(post[-1] * A[-1, -1]), float(post[:-1] @ A[:-1, -1])
         total = np.zeros(len(self.hypotheses))
         present = False
         rows, weights = {}, {}
         for s, m in meas.items():
             ll = m["loglik"][j]
+            q_pred = None
+            if "look_prior" in m:
+                q_pred = predict_looks(self._looks.get(s), m["look_prior"], stay, enter,
+                                       float(self.look_memory))
+                self._looks[s] = q_pred  # updated below when the window is measured
             if np.isnan(ll).all():
                 rows[s], weights[s] = ll, 0.0
                 continue
@@ -566,9 +619,15 @@ class TerrainEstimator:
                 ll[-1] = 0.0  # a bumped or stuck window looks unusual: no novelty evidence
             ll = floor_loglik(ll, self.floor)
             w = float(np.clip(self.fusion_weights_.get(s, 1.0) * rel, 0.0, 1.0))
+            contribution = w * ll
+            if q_pred is not None and w > 0:
+                # the window under each look: like class k, class k's; like none, the novelty
+                contribution[-1], self._looks[s] = new_loglik(q_pred, contribution)
+                ll = ll.copy()
+                ll[-1] = new_loglik(q_pred, ll)[0]  # the sensor's own view, untempered
             rows[s], weights[s] = ll, w
             if w > 0:
-                total += w * ll
+                total += contribution
                 present = True
         return (total if present else None), rows, weights
 
@@ -649,6 +708,7 @@ class TerrainEstimator:
         self.classes_ = tuple(known) + (name,)
         self.filter_.add_class(name)
         self._created[name] = {s: [] for s in self.sensor_names_}
+        self._looks = {}  # the classes changed: every look starts from its prior again
         if z is not None:
             self.class_properties_[name] = z
         self._new_streak = 0

@@ -293,12 +293,18 @@ class FeatureNovelty:
             out[ok] = self.gaussians_.score(self.scaler_.transform(F[ok]))
         return out
 
-    def log_ratio(self, F: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+    def log_ratio(self, F: np.ndarray, valid: np.ndarray | None = None, *,
+                  look_alike: float | None = None) -> np.ndarray:
         """``log p(F | new) - log p(F | known)`` (nats), shape (n,): positive means "new".
 
         Computed on the score: ``log f_new(s) - log f_known(s)`` with `f_known` the fitted gamma
         density of known windows' scores at the window's level of `valid` (default whole) and
-        `f_new` flat. Windows below the lowest level get NaN (no evidence)."""
+        `f_new` flat. Windows below the lowest level get NaN (no evidence). `look_alike`
+        overrides the fitted one (0: the evidence of a new terrain that looks like no known
+        one, the look-alike chance then coming only from the window's lost samples)."""
+        rho0 = self.look_alike if look_alike is None else look_alike
+        if not (isinstance(rho0, (int, float)) and 0.0 <= rho0 < 1.0):
+            raise ValueError(f"look_alike must be in [0, 1), got {look_alike!r}")
         s = self.score(F)
         v = np.ones(s.shape[0]) if valid is None else np.asarray(valid, dtype=float)
         b = np.searchsorted(self.levels_, v + 1e-9, side="right") - 1
@@ -309,7 +315,7 @@ class FeatureNovelty:
             flat = self.new_log_density_[b] - known
             # a new terrain may look like a known one to this sensor (probability `look_alike`
             # for a whole window, growing to 1 as the window loses samples)
-            rho = 1.0 - (1.0 - self.look_alike) * np.clip(v, 0.0, 1.0)
+            rho = 1.0 - (1.0 - rho0) * np.clip(v, 0.0, 1.0)
             ratio = np.where(rho > 0, np.logaddexp(np.log(np.maximum(rho, 1e-300)),
                                                    np.log1p(-rho) + flat), flat)
         return np.where(np.isfinite(s) & ~low, ratio, np.nan)
@@ -409,8 +415,10 @@ class SensorModel:
             P[ok] = self.classifier_.predict_proba(fill_gaps(X[ok]))
         return P, np.where(ok, frac, 0.0)
 
-    def log_likelihoods(self, X: Any) -> tuple[np.ndarray, np.ndarray]:
+    def log_likelihoods(self, X: Any, *, look_alike: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Per-window log-likelihoods over ``classes_`` then "new", and the reliability.
+
+        `look_alike` overrides the novelty model's (`FeatureNovelty.log_ratio`).
 
         Returns
         -------
@@ -435,6 +443,7 @@ class SensorModel:
                 nov = rel >= max(min_valid, float(self.novelty_.levels_[0]))
                 out[ok, -1] = 0.0
                 if nov.any():
-                    ratio = self.novelty_.log_ratio(self._features(fill_gaps(X[nov])), rel[nov])
+                    ratio = self.novelty_.log_ratio(self._features(fill_gaps(X[nov])), rel[nov],
+                                                    look_alike=look_alike)
                     out[nov, -1] = np.where(np.isfinite(ratio), ratio, 0.0)
         return out, rel

@@ -10,7 +10,7 @@ from terrainest.estimator import BeliefTrace, TerrainEstimator
 from terrainest.models.spectral import SpectralFeatureClassifier
 from terrainest.physics import inject_faults
 
-FREQ = {"a": 4.0, "b": 9.0, "c": 16.0, "d": 27.0}
+FREQ = {"a": 4.0, "b": 9.0, "c": 16.0, "d": 27.0, "e": 10.5}
 FS = 100.0
 
 
@@ -54,6 +54,10 @@ def test_fit_attributes(fitted):
     assert set(fitted.fusion_weights_) == {"s1", "s2"}
     assert all(0 <= w <= 1 for w in fitted.fusion_weights_.values())
     assert fitted.models_["s1"].novelty_ is not None
+    check = fitted.fusion_check_  # two equally good sensors: the fusion is kept
+    assert check["chosen"] == "fused" and check["folds"] == "time blocks"
+    assert set(check["filtered_accuracy"]) == {"fused", "s1", "s2"}
+    assert all(0 <= a <= 1 for a in check["filtered_accuracy"].values())
 
 
 def test_run_tracks_switches_and_is_a_distribution(fitted):
@@ -211,3 +215,32 @@ def test_look_alike_reaches_the_named_sensor_only():
     est.fit(training(seconds=30.0))
     assert est.models_["s1"].novelty_.look_alike == 0.2
     assert est.models_["s2"].novelty_.look_alike == 0.5
+
+
+def test_look_memory_lets_the_sensor_that_sees_novelty_decide():
+    """A never-seen terrain that looks like a known one to one sensor: held per visit, that
+    sensor's look is learnt and stops voting against "new"; drawn afresh every window, it
+    keeps voting."""
+    course_s1, course_s2 = [("b", 10.0), ("a", 30.0)], [("b", 10.0), ("e", 30.0)]
+    s1 = synth(course_s1, 300)  # to s1 the new terrain e is a
+    recs = {"s1": s1.replace(labels=np.where(s1.labels == "a", "e", s1.labels)),
+            "s2": synth(course_s2, 301)}  # to s2 it is new, but close to b
+    recall = {}
+    for memory in (0.0, 1.0):
+        est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
+                                        "s2": SpectralFeatureClassifier(n_bands=8)},
+                               window=1.0, expected_duration=10.0, auto_label=False,
+                               look_memory=memory, random_state=0).fit(training())
+        trace = est.run(recs)
+        late = (trace.truth == "e") & (trace.time_since_switch() >= 3.0)
+        recall[memory] = np.mean(trace.map[late] == "new")
+    assert recall[1.0] >= 0.95 and recall[1.0] >= recall[0.0] + 0.1  # here 1.0 vs 0.83
+
+
+@pytest.mark.parametrize("memory", [-0.1, 1.5, True, "yes", float("nan")])
+def test_bad_look_memory_is_refused(memory):
+    est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
+                                    "s2": SpectralFeatureClassifier(n_bands=8)},
+                           window=1.0, look_memory=memory)
+    with pytest.raises(ValueError, match="look_memory"):
+        est.fit(training(seconds=20.0))

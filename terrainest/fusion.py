@@ -1,0 +1,160 @@
+"""Learning how much each sensor counts in the fusion, from out-of-fold predictions.
+
+Pure functions over arrays, used by `terrainest.TerrainEstimator.fit`:
+
+- `fold_ids`: folds of the training windows, whole recordings when there are enough of them
+  (held-out windows then come from runs the models never saw, as in use), else contiguous time
+  blocks of every recording;
+- `fusion_weights`: the per-sensor tempering exponents that minimise the log loss of the fused
+  per-window posterior (coordinate descent over a grid);
+- `course_indices` and `filtered_accuracy`: random courses spliced from stretches of held-out
+  windows, and the accuracy of the terrain filter over them; a per-window criterion cannot see
+  errors that persist along a run (a motor-current model that is wrong about a whole run is
+  wrong in every one of its windows), the filter over courses does.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from terrainest.filters.hmm import hmm_filter, sticky_transition_matrix
+
+__all__ = ["fold_ids", "fusion_weights", "course_indices", "filtered_accuracy", "WEIGHT_GRID"]
+
+#: Tempering exponents tried per sensor.
+WEIGHT_GRID = (0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
+
+
+def fold_ids(keys: np.ndarray, labels: np.ndarray, n_folds: int) -> tuple[np.ndarray, str]:
+    """Fold of every window.
+
+    Parameters
+    ----------
+    keys : ndarray of int, shape (n, 2)
+        Recording index and start time (ms) of every window.
+    labels : ndarray of str, shape (n,)
+    n_folds : int
+
+    Returns
+    -------
+    folds : ndarray of int, shape (n,)
+    kind : {"recordings", "time blocks"}
+        Whole recordings (stratified by each recording's most frequent label) when every class
+        is the main label of at least `n_folds` recordings, else `n_folds` contiguous time
+        blocks of every recording (so each fold holds every terrain).
+    """
+    keys = np.asarray(keys)
+    labels = np.asarray(labels)
+    recs = np.unique(keys[:, 0])
+    main: dict[str, list[int]] = {}
+    for r in recs:
+        names, counts = np.unique(labels[keys[:, 0] == r], return_counts=True)
+        main.setdefault(str(names[np.argmax(counts)]), []).append(int(r))
+    folds = np.zeros(len(keys), dtype=int)
+    if set(main) == set(np.unique(labels).tolist()) and all(len(v) >= n_folds for v in main.values()):
+        for rs in main.values():
+            for i, r in enumerate(rs):
+                folds[keys[:, 0] == r] = i % n_folds
+        return folds, "recordings"
+    for r in recs:
+        sel = keys[:, 0] == r
+        t = keys[sel, 1]
+        span = max(int(t.max() - t.min()), 1)
+        folds[sel] = np.minimum((n_folds * (t - t.min())) // (span + 1), n_folds - 1)
+    return folds, "time blocks"
+
+
+def _fused(L: Mapping[str, np.ndarray], weights: Mapping[str, float]) -> np.ndarray:
+    return sum(weights[s] * L[s] for s in L)
+
+
+def fusion_weights(L: Mapping[str, np.ndarray], y: np.ndarray,
+                   grid: Sequence[float] = WEIGHT_GRID, sweeps: int = 3) -> dict[str, float]:
+    """Per-sensor exponents minimising the log loss of ``softmax(sum_s w_s L_s)``.
+
+    Parameters
+    ----------
+    L : dict of str -> ndarray, shape (n, K)
+        Every sensor's held-out (floored, finite) class log-likelihoods of the same windows.
+    y : ndarray of int, shape (n,)
+        True class index of every window.
+
+    Returns
+    -------
+    dict of str -> float
+        Never all zero (then every sensor gets 1).
+    """
+    y = np.asarray(y)
+
+    def loss(weights: Mapping[str, float]) -> float:
+        tot = _fused(L, weights)
+        tot = tot - tot.max(axis=1, keepdims=True)
+        logp = tot - np.log(np.exp(tot).sum(axis=1, keepdims=True))
+        return float(-logp[np.arange(len(y)), y].mean())
+
+    weights = {s: 1.0 for s in L}
+    for _ in range(sweeps):  # coordinate descent over the grid
+        for s in L:
+            weights[s] = min(grid, key=lambda w: loss({**weights, s: w}))
+    if all(w == 0 for w in weights.values()):
+        weights = {s: 1.0 for s in L}
+    return weights
+
+
+def course_indices(keys: np.ndarray, y: np.ndarray, *, step_ms: float, mean_windows: float,
+                   n_windows: int, random_state: np.random.Generator) -> np.ndarray:
+    """Indices of windows forming random courses: stretches of consecutive held-out windows.
+
+    Stretches of consecutive windows of one recording and one class are cut into segments
+    whose lengths are drawn from an exponential law with mean `mean_windows` (at least 2),
+    and segments of different classes follow each other until `n_windows` are reached.
+
+    Parameters
+    ----------
+    keys : ndarray of int, shape (n, 2)
+        Recording index and start time (ms), sorted.
+    y : ndarray of int, shape (n,)
+    step_ms : float
+        Time between consecutive windows (ms); a larger gap ends a stretch.
+    random_state : Generator
+
+    Returns
+    -------
+    ndarray of int, shape (>= n_windows,)
+    """
+    keys = np.asarray(keys)
+    y = np.asarray(y)
+    brk = np.ones(len(y), dtype=bool)
+    brk[1:] = ((keys[1:, 0] != keys[:-1, 0]) | (keys[1:, 1] - keys[:-1, 1] > 1.5 * step_ms)
+               | (y[1:] != y[:-1]))
+    starts = np.flatnonzero(brk)
+    ends = np.append(starts[1:], len(y))
+    if np.unique(y[starts]).size < 2:
+        raise ValueError("courses need stretches of at least two classes")
+    out: list[int] = []
+    prev = -1
+    while len(out) < n_windows:
+        b = int(random_state.integers(starts.size))
+        if y[starts[b]] == prev:
+            continue
+        n = int(ends[b] - starts[b])
+        m = int(np.clip(round(random_state.exponential(mean_windows)), min(2, n), n))
+        a = int(starts[b] + random_state.integers(0, n - m + 1))
+        out.extend(range(a, a + m))
+        prev = y[starts[b]]
+    return np.array(out)
+
+
+def filtered_accuracy(L: Mapping[str, np.ndarray], y: np.ndarray, weights: Mapping[str, float],
+                      idx: np.ndarray, *, expected_duration: float, dt: float) -> float:
+    """Accuracy of the filtered MAP class over the course `idx` (from a uniform belief).
+
+    The filter is the estimator's: sticky transitions from `expected_duration` and `dt` (s)
+    over the K known classes, fed ``sum_s w_s L_s``.
+    """
+    K = next(iter(L.values())).shape[1]
+    A = sticky_transition_matrix(K, expected_duration=expected_duration, dt=dt)
+    P = hmm_filter(np.full(K, 1.0 / K), A, _fused(L, weights)[idx]).filtered_probs
+    return float(np.mean(P.argmax(axis=1) == np.asarray(y)[idx]))

@@ -1,0 +1,88 @@
+"""Fusion weights from out-of-fold predictions (terrainest.fusion)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from terrainest.fusion import course_indices, filtered_accuracy, fold_ids, fusion_weights
+
+
+def _runs(seed=0, K=3, runs_per_class=10, n=40):
+    """Two sensors over single-terrain runs: `a` errs window by window, `b` is more confident
+    but wrong about a whole run 40% of the time."""
+    rng = np.random.default_rng(seed)
+    keys, y, LA, LB = [], [], [], []
+    r = 0
+    for k in range(K):
+        for _ in range(runs_per_class):
+            believed = k if rng.random() < 0.6 else (k + 1 + rng.integers(K - 1)) % K
+            for t in range(n):
+                keys.append((r, t * 1500))
+                y.append(k)
+                LA.append(np.eye(K)[k] + rng.normal(0, 1, K))
+                LB.append(2.0 * np.eye(K)[believed] + rng.normal(0, 0.5, K))
+            r += 1
+    return np.array(keys), np.array(y), {"a": np.array(LA), "b": np.array(LB)}
+
+
+def test_persistent_errors_are_seen_by_the_filter_not_by_the_window_loss():
+    keys, y, L = _runs()
+    w = fusion_weights(L, y)
+    assert w["a"] > 0 and w["b"] > 0  # per window, b helps
+
+    def per_window(ww):
+        return np.mean(np.argmax(sum(ww[s] * L[s] for s in L), axis=1) == y)
+
+    alone = {"a": fusion_weights({"a": L["a"]}, y)["a"], "b": 0.0}
+    assert per_window(w) > per_window(alone) + 0.03  # here 0.68 vs 0.63
+    idx = course_indices(keys, y, step_ms=1500, mean_windows=20, n_windows=4000,
+                         random_state=np.random.default_rng(1))
+    fused = filtered_accuracy(L, y, w, idx, expected_duration=30.0, dt=1.5)
+    a_alone = filtered_accuracy(L, y, alone, idx, expected_duration=30.0, dt=1.5)
+    assert a_alone > fused + 0.01  # here 0.82 vs 0.80: b's wrong runs drag the fusion down
+
+
+def test_weights_drop_a_useless_sensor():
+    rng = np.random.default_rng(3)
+    y = rng.integers(0, 4, 2000)
+    L = {"good": 2.0 * np.eye(4)[y] + rng.normal(0, 1, (2000, 4)), "noise": rng.normal(0, 2, (2000, 4))}
+    w = fusion_weights(L, y)
+    assert w["good"] >= 0.75 and w["noise"] <= 0.1
+    assert fusion_weights({"x": np.zeros((10, 3))}, np.zeros(10, dtype=int)) == {"x": 1.0}  # never all 0
+
+
+def test_courses_splice_stretches_of_alternating_classes():
+    keys, y, _ = _runs(runs_per_class=4)
+    idx = course_indices(keys, y, step_ms=1500, mean_windows=10, n_windows=1000,
+                         random_state=np.random.default_rng(0))
+    again = course_indices(keys, y, step_ms=1500, mean_windows=10, n_windows=1000,
+                           random_state=np.random.default_rng(0))
+    np.testing.assert_array_equal(idx, again)
+    assert idx.size >= 1000
+    seg = np.flatnonzero(np.diff(idx) != 1) + 1  # segment starts
+    bounds = np.split(idx, seg)
+    assert all(b.size >= 2 for b in bounds)
+    assert all(np.unique(y[b]).size == 1 and np.unique(keys[b, 0]).size == 1 for b in bounds)
+    # consecutive segments are of different classes
+    firsts = np.array([y[b[0]] for b in bounds])
+    assert np.all(firsts[1:] != firsts[:-1])
+    with pytest.raises(ValueError, match="two classes"):
+        course_indices(keys[y == 0], y[y == 0], step_ms=1500, mean_windows=10, n_windows=10,
+                       random_state=np.random.default_rng(0))
+
+
+def test_folds_are_whole_recordings_when_there_are_enough():
+    keys, y, _ = _runs(runs_per_class=3, n=5)
+    labels = np.array(["abc"[k] for k in y])
+    folds, kind = fold_ids(keys, labels, 3)
+    assert kind == "recordings"
+    for r in np.unique(keys[:, 0]):
+        assert np.unique(folds[keys[:, 0] == r]).size == 1  # a recording stays in one fold
+    for f in range(3):
+        assert set(labels[folds == f]) == {"a", "b", "c"}
+    folds, kind = fold_ids(keys, labels, 4)  # 3 recordings per class < 4 folds
+    assert kind == "time blocks"
+    for r in np.unique(keys[:, 0]):
+        sel = keys[:, 0] == r
+        assert np.all(np.diff(folds[sel]) >= 0) and set(folds[sel]) <= {0, 1, 2, 3}
