@@ -110,13 +110,15 @@ def _stream(est, recs, chunk=37):
     return np.array(posts)
 
 
-def test_step_streaming_equals_run_without_observer(fitted):
+@pytest.mark.parametrize("look_memory", [0.0, 1.0])
+def test_step_streaming_equals_run_without_observer(fitted, look_memory):
     import copy
 
     est = copy.deepcopy(fitted)
     est.observers_ = {}
     est.excisers_ = {}
-    recs = course_recordings([("a", 6.0), ("c", 6.0)], 500)
+    est.look_memory = look_memory
+    recs = course_recordings([("a", 6.0), ("d", 6.0), ("c", 6.0)], 500)
     trace = est.run(recs)
     posts = _stream(est, recs)
     assert posts.shape == trace.probs.shape
