@@ -424,7 +424,7 @@ class TerrainEstimator:
         # average) sees errors that persist along a run, which the per-window loss does not.
         idx = course_indices(keys, y, step_ms=1000.0 * self._step,
                              mean_windows=self.expected_duration / self._step,
-                             n_windows=min(2 * len(y), 20000), random_state=self._rng)
+                             n_windows=min(10 * len(y), 50000), random_state=self._rng)
         candidates = {"fused": weights}
         for s in self.sensor_names_:  # each sensor alone, with the weight it would get alone
             alone = fusion_weights({s: L[s]}, y)[s]
