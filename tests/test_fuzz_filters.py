@@ -297,3 +297,25 @@ def test_excursion_detector_flags_are_a_boolean_mask_for_any_signal(c, n, data):
     assert np.all(np.isfinite(det.upper_gate_)) and np.all(np.isfinite(det.lower_gate_))
     flags = det.flags(test)
     assert flags.shape == (test.shape[0],) and flags.dtype == bool
+
+
+@FUZZ
+@given(st.integers(1, 12), st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.data())
+def test_look_belief_stays_a_distribution(K, rho, keep, data):
+    """Any class prior, look-alike and keep probability, any masses and (floored-range) window
+    log-likelihoods: the look belief stays a normalised log distribution and the likelihood of
+    "new" lies between the smallest and largest look's."""
+    from terrainest.filters import look_prior, new_loglik, predict_looks
+
+    pi = data.draw(hnp.arrays(np.float64, K, elements=st.floats(1e-6, 1.0)))
+    log_prior = look_prior(pi, rho)
+    log_q = None
+    for _ in range(data.draw(st.integers(1, 8))):
+        stay, enter = data.draw(st.floats(0.0, 1.0)), data.draw(st.floats(0.0, 1.0))
+        q_pred = predict_looks(log_q, log_prior, stay, enter, keep)
+        looks = data.draw(hnp.arrays(np.float64, K + 1, elements=st.floats(-50, 50)))
+        ll, log_q = new_loglik(q_pred, looks)
+        live = np.isfinite(q_pred)
+        assert looks[live].min() - 1e-9 <= ll <= looks[live].max() + 1e-9
+        assert abs(np.logaddexp.reduce(log_q)) < 1e-9
+        assert not np.isnan(log_q).any()
