@@ -18,8 +18,8 @@ Level 0 of every kind is the clean condition (scored once). Metrics per level: s
 filtered accuracy (windows at least ``settle`` s after a switch; `BeliefTrace.accuracy`) of the
 fused estimator and of each sensor filtered alone.
 
-Rerun: ``terrainest.evaluation.faults.run(seed=0, quick=True)`` (a CLI protocol once the lead
-registers it).
+Rerun: ``terrainest evaluate --protocol faults --seed 0 [--quick] --json`` (or
+``terrainest.evaluation.faults.run(seed=0, quick=True)``).
 """
 
 from __future__ import annotations
