@@ -1,4 +1,4 @@
-"""Hypothesis settings shared by the fuzz tests (tests/test_fuzz_*.py).
+"""Hypothesis settings shared by the fuzz tests (tests/test_fuzz_*.py; on the path via pyproject).
 
 Examples are bounded and derandomised (no example database), so the default run is fast and
 deterministic; ``$TERRAINEST_FUZZ_SCALE`` multiplies every property's examples (CI's deeper run).
