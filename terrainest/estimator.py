@@ -88,6 +88,13 @@ class TerrainEstimator:
         Keep a "new terrain" hypothesis.
     expected_duration : float
         Expected time on one terrain in s (sets the filter's stickiness).
+    new_entry_weight : float
+        How likely a switch goes to a never-seen terrain rather than to one given known one
+        (`terrainest.filters.TerrainFilter`'s `new_entry_weight`; default 1). Below 1, new
+        terrains are met more rarely than known ones are switched between. With held looks
+        (`look_memory`) this entry cost is paid once per visit, so it stops short runs of
+        unusual windows on known terrain from being called new while a long visit to a
+        never-seen terrain still is; without them it is paid in every window.
     floor : float
         Likelihood floor in (0, 1): one window moves the log-odds by at most ``log(1/floor)``.
     fusion_weights : "auto" or dict of str -> float
@@ -127,12 +134,16 @@ class TerrainEstimator:
         class, or like none) is a latent of the terrain, filtered alongside it. Held (1), a
         sensor that sees a never-seen carpet as floor stops voting against "new" once its look
         is learnt, and the sensor that tells the carpet apart decides; drawn afresh every window
-        (0, the default), every window is scored by the per-window look-alike mixture. Measured
-        with ``terrainest evaluate --protocol filter --seed 0`` (never-seen carpet called new /
-        false "new" on known terrain in the same courses): 0: 72.6% / 2.5%; 0.5: 89.7% / 7.4%;
-        1: 93.9% / 9.7%. Held looks let a sensor's run of unusual windows on a known terrain
-        (there, the whisker on grass) call "new" without the other sensor's veto, so the default
-        stays 0.
+        (0), every window is scored by the per-window look-alike mixture, and a sensor that
+        cannot see the new terrain votes against "new" in every window. Held looks alone also
+        let one sensor's run of unusual windows on a known terrain (the whisker on grass) call
+        "new" without the other's veto; `new_entry_weight` makes that entry costly. Measured
+        with ``terrainest evaluate --protocol filter`` (never-seen carpet called new / false
+        "new" on known terrain in the same courses), ``look_memory=1, new_entry_weight=0.01``:
+        seed 0 88.1% / 4.0%, seed 1 98.1% / 2.7% (dropout + bumps 96.7% / 96.7%); with 0.02:
+        89.7% / 4.7% and 98.1% / 3.3%. Not the default: a poorly trained sensor then calls
+        known terrain new unopposed (30 s of training per terrain,
+        tests/terrainest/test_faults_protocol.py: fused 33% against the leg's 81% alone).
     random_state : int, Generator or None
 
     Attributes
@@ -162,7 +173,7 @@ class TerrainEstimator:
                  min_new_windows: int = 30, retrain_every: int = 20, max_per_class: int = 500,
                  n_folds: int = 3, disturbance: bool = True, excise: bool = True,
                  look_alike: Mapping[str, float] | None = None, look_memory: float = 0.0,
-                 random_state: Any = None) -> None:
+                 new_entry_weight: float = 1.0, random_state: Any = None) -> None:
         self.sensors = sensors
         self.window = window
         self.hop = hop
@@ -179,6 +190,7 @@ class TerrainEstimator:
         self.excise = excise
         self.look_alike = look_alike
         self.look_memory = look_memory
+        self.new_entry_weight = new_entry_weight
         self.random_state = random_state
 
     # -- validation -------------------------------------------------------------------------------
@@ -196,6 +208,9 @@ class TerrainEstimator:
             for name, v in self.look_alike.items():
                 if not (isinstance(v, (int, float)) and 0.0 <= v < 1.0):
                     raise ValueError(f"look_alike[{name!r}] must be in [0, 1), got {v!r}")
+        nw = self.new_entry_weight
+        if isinstance(nw, bool) or not (isinstance(nw, (int, float)) and math.isfinite(nw) and nw > 0):
+            raise ValueError(f"new_entry_weight must be a positive number, got {nw!r}")
         lm = self.look_memory
         if isinstance(lm, bool) or not (isinstance(lm, (int, float)) and 0.0 <= lm <= 1.0):
             raise ValueError(f"look_memory must be a probability in [0, 1], got {lm!r}")
@@ -446,7 +461,8 @@ class TerrainEstimator:
         """Forget the belief and the streaming buffers (not the learned models)."""
         self._check_fitted()
         self.filter_ = TerrainFilter(list(self.classes_), new_terrain=self.new_terrain,
-                                     expected_duration=self.expected_duration, dt=self._step)
+                                     expected_duration=self.expected_duration, dt=self._step,
+                                     new_entry_weight=getattr(self, "new_entry_weight", 1.0))
         self.property_filter_ = PropertyFilter(PROPERTY_NAMES, process_std=[0.05, 0.02, 2e-4],
                                                dt=self._step, initial_mean=[7.0, 0.5, 0.002],
                                                initial_std=[3.0, 0.5, 0.005])
@@ -548,7 +564,7 @@ class TerrainEstimator:
         where missing, ``valid`` (n,) and ``observed`` (n, H) or None.
         """
         out: dict[str, dict[str, np.ndarray]] = {}
-        memory = getattr(self, "look_memory", 0.0) > 0 and self.new_terrain  # files before it: 0
+        memory = getattr(self, "look_memory", 0.0) > 0 and self.new_terrain  # older files: 0
         for s, X in panels.items():
             model = self.models_[s]
             nov = getattr(model, "novelty_", None)
@@ -611,9 +627,13 @@ class TerrainEstimator:
             if m["observed"] is not None:
                 observed = float(pred @ m["observed"][j])
                 rel = min(rel, observed)
-                # the observer counts lost samples too; the novelty model already allows for
-                # them (it is calibrated on partly lost windows), not for bumps or stuck samples
-                undisturbed = min(1.0, observed + (1.0 - valid))
+                # Whether the window is disturbed enough to withhold novelty evidence is judged
+                # under "new", by the pooled observer: what the current terrain's observer
+                # flags may be the new terrain's texture. The observer counts lost samples too;
+                # the novelty model already allows for them (it is calibrated on partly lost
+                # windows), not for bumps or stuck samples.
+                judged = float(m["observed"][j][-1]) if self.new_terrain else observed
+                undisturbed = min(1.0, judged + (1.0 - valid))
             ll = ll.copy()
             if self.new_terrain and undisturbed < NOVELTY_MIN_RELIABILITY:
                 ll[-1] = 0.0  # a bumped or stuck window looks unusual: no novelty evidence

@@ -246,3 +246,23 @@ def test_bad_look_memory_is_refused(memory):
                            window=1.0, look_memory=memory)
     with pytest.raises(ValueError, match="look_memory"):
         est.fit(training(seconds=20.0))
+
+
+@pytest.mark.parametrize("weight", [0.0, -1.0, float("nan"), float("inf"), True, "rare"])
+def test_bad_new_entry_weight_is_refused(weight):
+    est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8)}, window=1.0,
+                           new_entry_weight=weight)
+    with pytest.raises(ValueError, match="new_entry_weight"):
+        est.fit({"s1": training(seconds=20.0)["s1"]})
+
+
+def test_new_entry_weight_reaches_the_filter():
+    est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8)}, window=1.0,
+                           new_entry_weight=0.01, random_state=0)
+    est.fit({"s1": training(seconds=20.0)["s1"]})
+    A = est.filter_.transition_matrix
+    H = A.shape[0]
+    # a switch from a known class goes to "new" 0.01 times as often as to one other known class
+    assert A[0, H - 1] == pytest.approx(0.01 * A[0, 1])
+    est.reset()
+    assert est.filter_.transition_matrix[0, H - 1] == pytest.approx(0.01 * A[0, 1])
