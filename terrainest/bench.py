@@ -92,8 +92,7 @@ def _dataset_rtf(workers: int, seconds: float) -> float:
 def _estimator_benchmark(quick: bool) -> dict[str, Any] | None:
     """Fit and run times of the ``borealtc`` protocol's IMU estimator; None without the data."""
     from terrainest.borealtc import load_borealtc
-    from terrainest.estimator import TerrainEstimator
-    from terrainest.models.spectral import SpectralFeatureClassifier
+    from terrainest.evaluation.borealtc import make_estimator
 
     try:
         runs = load_borealtc(None)
@@ -107,9 +106,7 @@ def _estimator_benchmark(quick: bool) -> dict[str, Any] | None:
     test = [runs[i].imu for i in order[n_train:]]
     out: dict[str, Any] = {"train_runs": len(train), "test_runs": len(test)}
     for excise in (True, False):
-        est = TerrainEstimator(sensors={"imu": SpectralFeatureClassifier()}, window=3.0, hop=1.5,
-                               new_terrain=False, expected_duration=300.0, auto_label=False,
-                               max_per_class=100000, excise=excise, random_state=0)
+        est = make_estimator(("imu",), excise=excise, random_state=0)
         t0 = time.perf_counter()
         est.fit({"imu": train})
         out["fit_s" if excise else "fit_no_excise_s"] = time.perf_counter() - t0

@@ -643,7 +643,6 @@ class TerrainEstimator:
             if q_pred is not None and w > 0:
                 # the window under each look: like class k, class k's; like none, the novelty
                 contribution[-1], self._looks[s] = new_loglik(q_pred, contribution)
-                ll = ll.copy()
                 ll[-1] = new_loglik(q_pred, ll)[0]  # the sensor's own view, untempered
             rows[s], weights[s] = ll, w
             if w > 0:

@@ -19,7 +19,22 @@ import numpy as np
 
 from terrainest._rng import as_generator
 
-__all__ = ["run"]
+__all__ = ["run", "make_estimator"]
+
+
+def make_estimator(sensors, *, window: float = 3.0, expected_duration: float = 300.0,
+                   random_state: Any = None, **options: Any):
+    """The protocol's `TerrainEstimator` over `sensors` (names), each with a
+    `SpectralFeatureClassifier`: windows of `window` s overlapping by half, no new-terrain
+    hypothesis (BorealTC has no held-out terrain), every training window kept; `options` go
+    to the estimator (e.g. ``excise=False``)."""
+    from terrainest.estimator import TerrainEstimator
+    from terrainest.models.spectral import SpectralFeatureClassifier
+
+    return TerrainEstimator(sensors={s: SpectralFeatureClassifier() for s in sensors},
+                            window=window, hop=window / 2, new_terrain=False,
+                            expected_duration=expected_duration, auto_label=False,
+                            max_per_class=100000, random_state=random_state, **options)
 
 
 def run(*, data: Any = None, seed: int = 0, splits: int = 10, window: float = 3.0,
@@ -51,8 +66,6 @@ def run(*, data: Any = None, seed: int = 0, splits: int = 10, window: float = 3.
         ``window_accuracy`` (mean, std, per split), the fusion weights learned, and the setup.
     """
     from terrainest.borealtc import load_borealtc
-    from terrainest.estimator import TerrainEstimator
-    from terrainest.models.spectral import SpectralFeatureClassifier
 
     if not (isinstance(splits, int) and splits >= 1):
         raise ValueError(f"splits must be a positive integer, got {splits!r}")
@@ -83,11 +96,8 @@ def run(*, data: Any = None, seed: int = 0, splits: int = 10, window: float = 3.
         test = [runs[i] for i in order[n_train:]]
         split_seed = int(rng.integers(2**31))
         for name, sensors in setups.items():
-            est = TerrainEstimator(
-                sensors={s: SpectralFeatureClassifier() for s in sensors}, window=window,
-                hop=window / 2, new_terrain=False, expected_duration=expected_duration,
-                auto_label=False, max_per_class=100000, random_state=split_seed,
-            )
+            est = make_estimator(sensors, window=window, expected_duration=expected_duration,
+                                 random_state=split_seed)
             est.fit({s: [getattr(r, s) for r in train] for s in sensors})
             filtered, single = [], []
             for r in test:

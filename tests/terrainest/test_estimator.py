@@ -266,3 +266,22 @@ def test_new_entry_weight_reaches_the_filter():
     assert A[0, H - 1] == pytest.approx(0.01 * A[0, 1])
     est.reset()
     assert est.filter_.transition_matrix[0, H - 1] == pytest.approx(0.01 * A[0, 1])
+
+
+def test_novelty_is_withheld_only_when_the_pooled_observer_finds_a_disturbance(fitted):
+    """A window the current terrain's observers call disturbed may be a new terrain's texture:
+    its novelty evidence counts unless the pooled observer (the one of "new") flags it too."""
+    import copy
+
+    est = copy.deepcopy(fitted)
+    est.reset()
+    row = np.array([[0.0, -1.0, -2.0, 2.5]])  # classes a, b, c, then "new"
+
+    def new_entry(observed):
+        meas = {"s1": {"loglik": row, "valid": np.ones(1), "observed": np.array([observed])}}
+        return est._combine(meas, 0)[1]["s1"][-1]
+
+    kept = new_entry([0.5, 0.5, 0.5, 1.0])  # only the known terrains' observers flag it
+    withheld = new_entry([1.0, 1.0, 1.0, 0.5])  # the pooled observer flags it
+    assert kept == pytest.approx(2.5)
+    assert withheld < 0.5  # the "new" evidence was set to 0 before flooring
