@@ -43,6 +43,8 @@ __all__ = ["FeatureNovelty", "SensorModel", "cut_gaps", "fill_gaps", "valid_frac
 NOVELTY_LEVELS = (0.4, 0.55, 0.7, 0.85)
 _FULL = 0.95  # windows at least this valid count as whole
 _MAX_KDE_POINTS = 400  # held-out scores kept per cut level
+#: Held-out whole windows nearest to a class needed to fit that class's own score law.
+MIN_CLASS_SCORES = 100
 
 
 def valid_fraction(X: np.ndarray) -> np.ndarray:
@@ -125,11 +127,14 @@ class _Gaussians:
         diff = Z[:, None, :] - self.means[None, :, :]
         return np.einsum("nkd,kde,nke->nk", diff, self.precisions, diff)
 
-    def score(self, Z: np.ndarray) -> np.ndarray:
+    def score(self, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Half the squared Mahalanobis distance to the nearest class (nats on the Gaussian
-        scale): large where no known class explains the window. Unlike the mixture density it
-        does not favour classes with tight covariances."""
-        return 0.5 * self.sq_distances(Z).min(axis=1)
+        scale), large where no known class explains the window, and the index of that class;
+        both shape (n,). Unlike the mixture density it does not favour classes with tight
+        covariances."""
+        d = self.sq_distances(Z)
+        nearest = d.argmin(axis=1)
+        return 0.5 * d[np.arange(d.shape[0]), nearest], nearest
 
 
 class FeatureNovelty:
@@ -140,9 +145,15 @@ class FeatureNovelty:
     Mahalanobis distance to the nearest class. On known terrain the score follows a gamma law
     (a scaled chi-square for Gaussian classes), fitted to held-out scores: each half of the
     training windows scored by a model fitted on the other half, so the spread of real known
-    windows is seen rather than the optimistic in-sample one. A never-seen terrain either looks
-    like a known one to this sensor (probability `look_alike`: its score then follows the same
-    law) or has a score spread evenly over ``[0, width * median known score]``. Hence
+    windows is seen rather than the optimistic in-sample one. With `per_class`, a whole
+    window's score is judged by the law of the held-out scores whose nearest class was the
+    same as its own: the evidence is on the pair (nearest class ``k``, score ``s``), whose law
+    on known terrain is ``P(k) f_k(s)``, and a never-seen terrain is taken to be near each
+    class as often (its nearest class carries no evidence), so only ``f_k(s)`` enters. A
+    terrain that varies a lot (grass) then does not widen the law by which a window near a
+    uniform one (floor) is judged. A never-seen terrain either looks like a known one to this
+    sensor (probability `look_alike`: its score then follows the known law) or has a score
+    spread evenly over ``[0, width * median known score]``. Hence
 
     ``log p(x | new) - log p(x | known) = log(rho + (1 - rho) f_flat(s) / f_known(s))``,
 
@@ -163,6 +174,10 @@ class FeatureNovelty:
         Probability that a never-seen terrain looks known to this sensor, in [0, 1).
     ridge : float
         Added to every class covariance (standardised units).
+    per_class : bool
+        Judge whole windows by the score law of their nearest class (fitted where at least
+        `MIN_CLASS_SCORES` held-out whole windows had that class nearest; the pooled law
+        elsewhere), else by the pooled law of all known windows.
     random_state : int, Generator or None
         For the random halves.
 
@@ -173,7 +188,11 @@ class FeatureNovelty:
         the whole-window law. A window uses the law of the largest level not above its valid
         fraction (a partly lost window's features are noisier, its scores larger).
     score_shape_, score_scale_ : float
-        The gamma law of whole known windows' scores.
+        The gamma law of whole known windows' scores, pooled.
+    class_score_shape_, class_score_scale_ : ndarray, shape (K,)
+        The gamma law of whole known windows' scores by nearest class (``classes_`` order);
+        the pooled law for classes with too few held-out windows, and everywhere without
+        `per_class`.
     cut_log_scores_ : ndarray, shape (m - 1, 400)
         Held-out log-scores of known cut windows at every lower level (NaN-padded): their law
         is a Gaussian kernel density of the log-score with bandwidth ``cut_bandwidth_``.
@@ -183,10 +202,11 @@ class FeatureNovelty:
     """
 
     def __init__(self, *, width: float = 2.0, look_alike: float = 0.5, ridge: float = 1e-3,
-                 random_state: Any = None) -> None:
+                 per_class: bool = True, random_state: Any = None) -> None:
         self.width = width
         self.look_alike = look_alike
         self.ridge = ridge
+        self.per_class = per_class
         self.random_state = random_state
 
     def fit(self, F: np.ndarray, y: np.ndarray, *, valid: np.ndarray | None = None,
@@ -207,6 +227,8 @@ class FeatureNovelty:
             raise ValueError(f"width must be a number > 1, got {self.width!r}")
         if not (0.0 <= self.look_alike < 1.0):
             raise ValueError(f"look_alike must be in [0, 1), got {self.look_alike!r}")
+        if not isinstance(self.per_class, (bool, np.bool_)):
+            raise ValueError(f"per_class must be True or False, got {self.per_class!r}")
         rng = as_generator(self.random_state)
         F = np.asarray(F, dtype=float)
         n = F.shape[0]
@@ -226,13 +248,14 @@ class FeatureNovelty:
         _, group_idx = np.unique(groups, return_inverse=True)
         halves = (rng.random(int(group_idx.max()) + 1) < 0.5)[group_idx]
         scores = np.full(len(y), np.nan)
+        nearest = np.zeros(len(y), dtype=int)
         for part in (halves, ~halves):
             train = ~part & full
             if all(np.sum(y[train] == k) >= 2 for k in self.classes_) and part.any():
                 g = _Gaussians(Z[train], y[train], self.classes_, self.ridge)
-                scores[part] = g.score(Z[part])
+                scores[part], nearest[part] = g.score(Z[part])
         if not np.isfinite(scores[full]).any():
-            scores[full] = self.gaussians_.score(Z[full])
+            scores[full], nearest[full] = self.gaussians_.score(Z[full])
         levels = [lv for lv in NOVELTY_LEVELS if lv < _FULL] + [_FULL]
         bins = np.searchsorted(levels, valid + 1e-9, side="right") - 1
         dens, kept, cut_scores = [], [], []
@@ -245,6 +268,15 @@ class FeatureNovelty:
                 # chi-square for Gaussian classes), fitted to the held-out scores
                 shape, _, scale = stats.gamma.fit(np.maximum(sc, 1e-9), floc=0.0)
                 self.score_shape_, self.score_scale_ = float(shape), float(scale)
+                self.class_score_shape_ = np.full(self.classes_.size, self.score_shape_)
+                self.class_score_scale_ = np.full(self.classes_.size, self.score_scale_)
+                whole = (bins == b) & np.isfinite(scores)
+                for k in range(self.classes_.size) if self.per_class else ():
+                    sk = scores[whole & (nearest == k)]
+                    if sk.size >= MIN_CLASS_SCORES:
+                        shape, _, scale = stats.gamma.fit(np.maximum(sk, 1e-9), floc=0.0)
+                        if np.isfinite(shape) and np.isfinite(scale) and shape > 0 and scale > 0:
+                            self.class_score_shape_[k], self.class_score_scale_[k] = shape, scale
             else:
                 # cut windows' scores are a mixture (a splice across a large swing inflates
                 # some by orders of magnitude): a kernel density of their logarithm
@@ -265,10 +297,12 @@ class FeatureNovelty:
             self.cut_bandwidth_[i] = max(1.06 * spread * x.size ** -0.2, 1e-3)  # Silverman
         return self
 
-    def _known_logpdf(self, s: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """``log f_known(s)`` of scores `s` under the law of level index `b` (both (n,))."""
+    def _known_logpdf(self, s: np.ndarray, b: np.ndarray, nearest: np.ndarray) -> np.ndarray:
+        """``log f_known(s)`` of scores `s` with nearest class `nearest` under the law of level
+        index `b` (all (n,))."""
         s = np.maximum(s, 1e-9)
-        out = stats.gamma.logpdf(s, self.score_shape_, scale=self.score_scale_)
+        out = stats.gamma.logpdf(s, self.class_score_shape_[nearest],
+                                 scale=self.class_score_scale_[nearest])
         for i in range(self.cut_bandwidth_.size):
             sel = (b == i) & np.isfinite(s)
             if not sel.any():
@@ -286,12 +320,17 @@ class FeatureNovelty:
     def score(self, F: np.ndarray) -> np.ndarray:
         """Half the squared Mahalanobis distance to the nearest known class, shape (n,); NaN
         for NaN rows."""
+        return self._score_nearest(F)[0]
+
+    def _score_nearest(self, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`score` and the index of the nearest class (0 for NaN rows), both shape (n,)."""
         F = np.asarray(F, dtype=float)
         out = np.full(F.shape[0], np.nan)
+        nearest = np.zeros(F.shape[0], dtype=int)
         ok = np.isfinite(F).all(axis=1)
         if ok.any():
-            out[ok] = self.gaussians_.score(self.scaler_.transform(F[ok]))
-        return out
+            out[ok], nearest[ok] = self.gaussians_.score(self.scaler_.transform(F[ok]))
+        return out, nearest
 
     def log_ratio(self, F: np.ndarray, valid: np.ndarray | None = None, *,
                   look_alike: float | None = None) -> np.ndarray:
@@ -305,13 +344,13 @@ class FeatureNovelty:
         rho0 = self.look_alike if look_alike is None else look_alike
         if not (isinstance(rho0, (int, float)) and 0.0 <= rho0 < 1.0):
             raise ValueError(f"look_alike must be in [0, 1), got {look_alike!r}")
-        s = self.score(F)
+        s, nearest = self._score_nearest(F)
         v = np.ones(s.shape[0]) if valid is None else np.asarray(valid, dtype=float)
         b = np.searchsorted(self.levels_, v + 1e-9, side="right") - 1
         low = b < 0
         b = np.maximum(b, 0)
         with np.errstate(divide="ignore", invalid="ignore"):
-            known = self._known_logpdf(s, b)
+            known = self._known_logpdf(s, b, nearest)
             flat = self.new_log_density_[b] - known
             # a new terrain may look like a known one to this sensor (probability `look_alike`
             # for a whole window, growing to 1 as the window loses samples)
@@ -376,7 +415,8 @@ class SensorModel:
         keep = valid_fraction(X) >= self.min_valid
         if not keep.any():
             raise ValueError("no training window has enough valid samples")
-        X, y = fill_gaps(X[keep]), y[keep]
+        raw, y = X[keep], y[keep]  # with its lost samples, for the novelty levels
+        X = fill_gaps(raw)
         rng = as_generator(self.random_state)
         self.classifier_ = clone(self.classifier)
         if "random_state" in self.classifier_.get_params():
@@ -389,12 +429,14 @@ class SensorModel:
         self.novelty_ = None
         if self.novelty and self.classes_.size >= 2:
             nov_rng, cut_rng = rng.spawn(2)
-            F, v, groups, labels = [self._features(X)], [valid_fraction(X)], [np.arange(len(y))], [y]
+            # a training window's level is its valid fraction before filling: a window that
+            # lost samples (cut bumps, dropout) carries splices, so it belongs to a lower level
+            F, v, groups, labels = [self._features(X)], [valid_fraction(raw)], [np.arange(len(y))], [y]
             # the same windows with gaps cut into them, to calibrate partly lost windows
             sub = np.sort(cut_rng.choice(len(y), min(len(y), self.novelty_calibration_windows),
                                          replace=False))
             for level in NOVELTY_LEVELS:
-                Xc = cut_gaps(X[sub], level, random_state=cut_rng)
+                Xc = cut_gaps(raw[sub], level, random_state=cut_rng)
                 F.append(self._features(fill_gaps(Xc)))
                 v.append(valid_fraction(Xc))
                 groups.append(sub)

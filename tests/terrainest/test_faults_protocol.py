@@ -17,7 +17,9 @@ def tiny(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setenv("TERRAINEST_CACHE", str(tmp_path_factory.mktemp("cache")))
     try:
-        yield faults.run(seed=0, known=KNOWN, train_seconds=30.0, n_courses=1, course_seconds=40.0,
+        # 60 s of training per terrain: with 30 s, the whisker alone is below 30% accurate over
+        # four such courses (it calls most known windows new), too little to check fusion on
+        yield faults.run(seed=0, known=KNOWN, train_seconds=60.0, n_courses=1, course_seconds=40.0,
                          levels={"dropout": (0.5,), "flatline": (0.9,), "drift": (20.0,)})
     finally:
         mp.undo()

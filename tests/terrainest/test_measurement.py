@@ -60,3 +60,50 @@ def test_groups_keep_cut_copies_with_their_source_and_bad_shapes_are_refused():
     m2 = FeatureNovelty(random_state=3).fit(F, y, groups=np.arange(200) // 2)
     assert m1.score_shape_ == m2.score_shape_
     assert min(NOVELTY_LEVELS) < 0.95
+
+
+def test_per_class_law_recovers_a_gaussian_class_and_is_not_widened_by_a_varied_one():
+    """Class "a" is Gaussian in 4-d: half its squared Mahalanobis distance is chi-square/2 with
+    4 degrees of freedom, a gamma law of shape 2 and scale 1. Class "b" is heavy-tailed (a
+    student-t), which widens the pooled law; windows near "a" must be judged by "a"'s own."""
+    rng = np.random.default_rng(4)
+    a = rng.normal(size=(1500, 4))
+    b = 20.0 + rng.standard_t(3, size=(1500, 4))
+    F, y = np.concatenate([a, b]), np.array(["a"] * 1500 + ["b"] * 1500)
+    own = FeatureNovelty(random_state=0).fit(F, y)
+    pooled = FeatureNovelty(per_class=False, random_state=0).fit(F, y)
+    k = list(own.classes_).index("a")
+    assert own.class_score_shape_[k] == pytest.approx(2.0, rel=0.15)
+    assert own.class_score_scale_[k] == pytest.approx(1.0, rel=0.2)
+    np.testing.assert_array_equal(pooled.class_score_shape_, pooled.score_shape_)
+    near_a = rng.normal(size=(300, 4)) + np.array([4.0, 0, 0, 0])  # a new terrain beside "a"
+    assert np.median(own.log_ratio(near_a)) > np.median(pooled.log_ratio(near_a)) + 1.0
+    known_a = rng.normal(size=(1000, 4))
+    assert np.mean(own.log_ratio(known_a, look_alike=0.0) > 2.0) < 0.1
+    with pytest.raises(ValueError, match="per_class"):
+        FeatureNovelty(per_class="yes").fit(F, y)
+
+
+def test_training_windows_that_lost_samples_are_not_calibrated_as_whole_ones():
+    """A window whose bump was cut out is partly lost, and what is left of it is atypical: its
+    features must not widen the law of whole windows (nor the class Gaussians)."""
+    from terrainest.measurement import SensorModel
+    from terrainest.models import EigenFeatureClassifier
+
+    rng = np.random.default_rng(2)
+    scales = {"a": np.array([1.0, 2.0, 0.5]), "b": np.array([2.0, 0.5, 1.0])}
+
+    def panel(k, n):
+        return scales[k][None, :, None] * rng.normal(size=(n, 3, 150))
+
+    clean = np.concatenate([panel("a", 300), panel("b", 300)])
+    y = np.array(["a"] * 300 + ["b"] * 300)
+    cut = clean.copy()
+    hit = rng.random(600) < 0.3  # 30% of the windows had a bump: cut out, the rest disturbed
+    cut[hit] *= 4.0
+    cut[hit, :, 60:90] = np.nan
+    ref = SensorModel(EigenFeatureClassifier(), random_state=0).fit(clean[~hit], y[~hit]).novelty_
+    got = SensorModel(EigenFeatureClassifier(), random_state=0).fit(cut, y).novelty_
+    mean = lambda m: m.score_shape_ * m.score_scale_  # noqa: E731 - the gamma law's mean
+    assert mean(got) == pytest.approx(mean(ref), rel=0.25)
+    assert got.levels_[0] < 0.95  # the cut windows calibrate a lower level
