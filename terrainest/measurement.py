@@ -43,6 +43,7 @@ __all__ = ["FeatureNovelty", "SensorModel", "cut_gaps", "fill_gaps", "valid_frac
 NOVELTY_LEVELS = (0.4, 0.55, 0.7, 0.85)
 _FULL = 0.95  # windows at least this valid count as whole
 _MAX_KDE_POINTS = 400  # held-out scores kept per cut level
+_MAX_WHOLE_POINTS = 1000  # held-out whole-window scores kept per class
 #: Held-out whole windows nearest to a class needed to fit that class's own score law.
 MIN_CLASS_SCORES = 100
 
@@ -108,6 +109,55 @@ def cut_gaps(X: np.ndarray, valid: float, *, max_gaps: int = 3, random_state: An
     return out
 
 
+def _silverman(x: np.ndarray) -> float:
+    """Silverman's rule-of-thumb bandwidth of a Gaussian kernel density of the sample `x`."""
+    spread = min(np.std(x), (np.quantile(x, 0.75) - np.quantile(x, 0.25)) / 1.34)
+    return max(1.06 * spread * x.size ** -0.2, 1e-3)
+
+
+def _log_kde_density(s: np.ndarray, log_points: np.ndarray, bandwidth: float) -> np.ndarray:
+    """Log density at scores `s` (n,) of a Gaussian kernel density of the log-score over
+    `log_points` (NaN-padded), transformed to the score (Jacobian ``1 / s``)."""
+    pts = log_points[np.isfinite(log_points)]
+    x = np.log(s)
+    z = -0.5 * ((x[:, None] - pts[None, :]) / bandwidth) ** 2
+    return special.logsumexp(z, axis=1) - np.log(pts.size * bandwidth * np.sqrt(2 * np.pi)) - x
+
+
+class _WholeLaw:
+    """The law of whole known windows' held-out scores: a gamma law (a scaled chi-square for
+    Gaussian classes), or a kernel density of the log-score where that fits the scores better.
+
+    Real features are seldom Gaussian: with few training windows per class, the held-out
+    scores have a bulk and a heavy tail, and a gamma law fitted to both puts too little
+    density in the bulk (its shape drops below 1), so that typical known windows look new.
+    The kernel density follows both; the gamma law is smoother where it fits. The choice is
+    by likelihood: the gamma law's mean log density of the scores against the kernel
+    density's leave-one-out one.
+    """
+
+    def __init__(self, kind: str, shape: float, scale: float, points: np.ndarray, bandwidth: float):
+        self.kind, self.shape, self.scale = kind, shape, scale
+        self.points, self.bandwidth = points, bandwidth
+
+    @classmethod
+    def fit(cls, scores: np.ndarray, rng: np.random.Generator) -> "_WholeLaw":
+        s = np.maximum(np.asarray(scores, dtype=float), 1e-9)
+        shape, _, scale = stats.gamma.fit(s, floc=0.0)
+        sub = np.sort(rng.choice(s, min(s.size, _MAX_WHOLE_POINTS), replace=False))
+        x = np.log(sub)
+        h = _silverman(x)
+        z = -0.5 * ((x[:, None] - x[None, :]) / h) ** 2
+        np.fill_diagonal(z, -np.inf)  # leave one out
+        loo = special.logsumexp(z, axis=1) - np.log((x.size - 1) * h * np.sqrt(2 * np.pi)) - x
+        gamma_ll = stats.gamma.logpdf(sub, shape, scale=scale)
+        ok = np.isfinite(shape) and np.isfinite(scale) and shape > 0 and scale > 0
+        kind = "gamma" if ok and np.mean(gamma_ll) >= np.mean(loo) else "kde"
+        if not ok:
+            shape, scale = 1.0, float(np.mean(s))
+        return cls(kind, float(shape), float(scale), x, h)
+
+
 class _Gaussians:
     """Per-class means and precisions (correlations shrunk, plus a ridge) in a feature space."""
 
@@ -142,10 +192,13 @@ class FeatureNovelty:
 
     The known terrains are Gaussians in the standardised feature space (per-class means,
     covariances with shrunk correlations and a ridge). A window's score is half its squared
-    Mahalanobis distance to the nearest class. On known terrain the score follows a gamma law
-    (a scaled chi-square for Gaussian classes), fitted to held-out scores: each half of the
-    training windows scored by a model fitted on the other half, so the spread of real known
-    windows is seen rather than the optimistic in-sample one. With `per_class`, a whole
+    Mahalanobis distance to the nearest class. On known terrain the score follows a law fitted
+    to held-out scores (each half of the training windows scored by a model fitted on the
+    other half, so that the spread of real known windows is seen rather than the optimistic
+    in-sample one): for whole windows a gamma law (a scaled chi-square for Gaussian classes),
+    or a kernel density of the log-score where that explains the scores better (`_WholeLaw`;
+    features of real terrain, or of few training windows, give held-out scores a heavy tail
+    that a gamma law misfits); for cut windows the kernel density. With `per_class`, a whole
     window's score is judged by the law of the held-out scores whose nearest class was the
     same as its own: the evidence is on the pair (nearest class ``k``, score ``s``), whose law
     on known terrain is ``P(k) f_k(s)``, and a never-seen terrain is taken to be near each
@@ -193,6 +246,12 @@ class FeatureNovelty:
         The gamma law of whole known windows' scores by nearest class (``classes_`` order);
         the pooled law for classes with too few held-out windows, and everywhere without
         `per_class`.
+    class_score_law_ : ndarray of str, shape (K,)
+        ``"gamma"`` or ``"kde"``: the law used for whole windows nearest to each class, the
+        one under which the held-out scores are likelier (the kernel density's leave-one-out).
+    class_log_scores_ : ndarray, shape (K, 1000)
+        Held-out whole-window log-scores behind each class's kernel density (NaN-padded),
+        with bandwidths ``class_bandwidth_`` (K,).
     cut_log_scores_ : ndarray, shape (m - 1, 400)
         Held-out log-scores of known cut windows at every lower level (NaN-padded): their law
         is a Gaussian kernel density of the log-score with bandwidth ``cut_bandwidth_``.
@@ -264,19 +323,20 @@ class FeatureNovelty:
             if sc.size < 20:
                 continue
             if lv == _FULL:
-                # the score's distribution on whole known windows: a gamma law (a scaled
-                # chi-square for Gaussian classes), fitted to the held-out scores
-                shape, _, scale = stats.gamma.fit(np.maximum(sc, 1e-9), floc=0.0)
-                self.score_shape_, self.score_scale_ = float(shape), float(scale)
-                self.class_score_shape_ = np.full(self.classes_.size, self.score_shape_)
-                self.class_score_scale_ = np.full(self.classes_.size, self.score_scale_)
+                # the score's distribution on whole known windows, pooled and by nearest class
                 whole = (bins == b) & np.isfinite(scores)
-                for k in range(self.classes_.size) if self.per_class else ():
-                    sk = scores[whole & (nearest == k)]
-                    if sk.size >= MIN_CLASS_SCORES:
-                        shape, _, scale = stats.gamma.fit(np.maximum(sk, 1e-9), floc=0.0)
-                        if np.isfinite(shape) and np.isfinite(scale) and shape > 0 and scale > 0:
-                            self.class_score_shape_[k], self.class_score_scale_[k] = shape, scale
+                pooled = _WholeLaw.fit(sc, rng)
+                self.score_shape_, self.score_scale_ = pooled.shape, pooled.scale
+                laws = [_WholeLaw.fit(scores[whole & (nearest == k)], rng)
+                        if self.per_class and np.sum(whole & (nearest == k)) >= MIN_CLASS_SCORES
+                        else pooled for k in range(self.classes_.size)]
+                self.class_score_shape_ = np.array([law.shape for law in laws])
+                self.class_score_scale_ = np.array([law.scale for law in laws])
+                self.class_score_law_ = np.array([law.kind for law in laws])
+                self.class_log_scores_ = np.full((len(laws), _MAX_WHOLE_POINTS), np.nan)
+                for k, law in enumerate(laws):
+                    self.class_log_scores_[k, : law.points.size] = law.points
+                self.class_bandwidth_ = np.array([law.bandwidth for law in laws])
             else:
                 # cut windows' scores are a mixture (a splice across a large swing inflates
                 # some by orders of magnitude): a kernel density of their logarithm
@@ -293,8 +353,7 @@ class FeatureNovelty:
         self.cut_bandwidth_ = np.zeros(len(cut_scores))
         for i, x in enumerate(cut_scores):
             self.cut_log_scores_[i, : x.size] = x
-            spread = min(np.std(x), (np.quantile(x, 0.75) - np.quantile(x, 0.25)) / 1.34)
-            self.cut_bandwidth_[i] = max(1.06 * spread * x.size ** -0.2, 1e-3)  # Silverman
+            self.cut_bandwidth_[i] = _silverman(x)
         return self
 
     def _known_logpdf(self, s: np.ndarray, b: np.ndarray, nearest: np.ndarray) -> np.ndarray:
@@ -303,18 +362,15 @@ class FeatureNovelty:
         s = np.maximum(s, 1e-9)
         out = stats.gamma.logpdf(s, self.class_score_shape_[nearest],
                                  scale=self.class_score_scale_[nearest])
+        whole = b == self.levels_.size - 1
+        for k in np.flatnonzero(self.class_score_law_ == "kde"):
+            sel = whole & (nearest == k) & np.isfinite(s)
+            if sel.any():
+                out[sel] = _log_kde_density(s[sel], self.class_log_scores_[k], self.class_bandwidth_[k])
         for i in range(self.cut_bandwidth_.size):
             sel = (b == i) & np.isfinite(s)
-            if not sel.any():
-                continue
-            pts = self.cut_log_scores_[i]
-            pts = pts[np.isfinite(pts)]
-            h = self.cut_bandwidth_[i]
-            x = np.log(s[sel])
-            z = -0.5 * ((x[:, None] - pts[None, :]) / h) ** 2
-            # density of log s, then of s (Jacobian 1 / s)
-            out[sel] = (special.logsumexp(z, axis=1) - np.log(pts.size * h * np.sqrt(2 * np.pi))
-                        - x)
+            if sel.any():
+                out[sel] = _log_kde_density(s[sel], self.cut_log_scores_[i], self.cut_bandwidth_[i])
         return out
 
     def score(self, F: np.ndarray) -> np.ndarray:
@@ -336,9 +392,9 @@ class FeatureNovelty:
                   look_alike: float | None = None) -> np.ndarray:
         """``log p(F | new) - log p(F | known)`` (nats), shape (n,): positive means "new".
 
-        Computed on the score: ``log f_new(s) - log f_known(s)`` with `f_known` the fitted gamma
-        density of known windows' scores at the window's level of `valid` (default whole) and
-        `f_new` flat. Windows below the lowest level get NaN (no evidence). `look_alike`
+        Computed on the score: ``log f_new(s) - log f_known(s)`` with `f_known` the fitted
+        density of known windows' scores at the window's level of `valid` (default whole; by
+        nearest class with `per_class`) and `f_new` flat. Windows below the lowest level get NaN (no evidence). `look_alike`
         overrides the fitted one (0: the evidence of a new terrain that looks like no known
         one, the look-alike chance then coming only from the window's lost samples)."""
         rho0 = self.look_alike if look_alike is None else look_alike

@@ -17,9 +17,11 @@ def tiny(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setenv("TERRAINEST_CACHE", str(tmp_path_factory.mktemp("cache")))
     try:
-        # 60 s of training per terrain: with 30 s, the whisker alone is below 30% accurate over
-        # four such courses (it calls most known windows new), too little to check fusion on
-        yield faults.run(seed=0, known=KNOWN, train_seconds=60.0, n_courses=1, course_seconds=40.0,
+        # 60 s of training per terrain (with 30 s, the whisker alone is below 30% accurate over
+        # four such courses: it calls most known windows new) and three courses (one 40 s
+        # course scores some 40 windows, so a single segment called new moves the figure by
+        # a quarter)
+        yield faults.run(seed=0, known=KNOWN, train_seconds=60.0, n_courses=3, course_seconds=40.0,
                          levels={"dropout": (0.5,), "flatline": (0.9,), "drift": (20.0,)})
     finally:
         mp.undo()

@@ -107,3 +107,27 @@ def test_training_windows_that_lost_samples_are_not_calibrated_as_whole_ones():
     mean = lambda m: m.score_shape_ * m.score_scale_  # noqa: E731 - the gamma law's mean
     assert mean(got) == pytest.approx(mean(ref), rel=0.25)
     assert got.levels_[0] < 0.95  # the cut windows calibrate a lower level
+
+
+def test_whole_window_law_is_a_kernel_density_where_the_gamma_law_does_not_fit():
+    """Held-out scores of a heavy-tailed class (student-t features) have a bulk and a long tail
+    that no gamma law fits: the kernel density of the log-score is chosen, and it explains
+    fresh known windows' scores better than the gamma law would. A Gaussian class keeps the
+    gamma law."""
+    from scipy import stats
+
+    rng = np.random.default_rng(4)
+    a = rng.normal(size=(1500, 4))
+    b = 20.0 + rng.standard_t(2, size=(1500, 4))
+    F, y = np.concatenate([a, b]), np.array(["a"] * 1500 + ["b"] * 1500)
+    model = FeatureNovelty(random_state=0).fit(F, y)
+    assert list(model.class_score_law_) == ["gamma", "kde"]
+    s, nearest = model._score_nearest(20.0 + rng.standard_t(2, size=(2000, 4)))
+    s = s[nearest == 1]
+    whole = np.full(s.size, model.levels_.size - 1)
+    chosen = model._known_logpdf(s, whole, np.ones(s.size, dtype=int))
+    gamma = stats.gamma.logpdf(s, model.class_score_shape_[1], scale=model.class_score_scale_[1])
+    assert np.mean(chosen) > np.mean(gamma) + 0.05
+    # with few windows per class the pooled law is used, and chosen the same way
+    few = FeatureNovelty(random_state=0).fit(np.concatenate([a[:80], b[:80]]), np.array(["a"] * 80 + ["b"] * 80))
+    assert few.class_score_law_[0] == few.class_score_law_[1]
