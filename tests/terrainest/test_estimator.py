@@ -285,3 +285,33 @@ def test_novelty_is_withheld_only_when_the_pooled_observer_finds_a_disturbance(f
     withheld = new_entry([1.0, 1.0, 1.0, 0.5])  # the pooled observer flags it
     assert kept == pytest.approx(2.5)
     assert withheld < 0.5  # the "new" evidence was set to 0 before flooring
+
+
+def test_fusion_check_drops_a_sensor_that_is_wrong_about_whole_runs():
+    """s2 is sharp per window but shows another terrain for a whole run in a quarter of its
+    recordings; s1 is noisy but right. Held out by whole recordings, s2's errors persist along
+    runs, where the filter cannot average them away: the check finds the fused filter less
+    accurate than s1 alone over courses of held-out stretches, and uses s1 alone."""
+    wrong = {"a": "b", "b": "c", "c": "a"}
+    recs = {"s1": [], "s2": []}
+    for run in range(4):
+        for j, k in enumerate("abc"):
+            good = synth([(k, 40.0)], 100 * run + j, noise=2.0)
+            shown = synth([(wrong[k] if run == 0 else k, 40.0)], 1000 + 100 * run + j)
+            recs["s1"].append(good)
+            recs["s2"].append(shown.replace(labels=good.labels))
+    est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
+                                    "s2": SpectralFeatureClassifier(n_bands=8)},
+                           window=1.0, expected_duration=10.0, new_terrain=False,
+                           auto_label=False, random_state=0).fit(recs)
+    check = est.fusion_check_
+    assert check["folds"] == "recordings"
+    acc = check["filtered_accuracy"]
+    assert acc["fused"] < acc["s1"] and check["chosen"] == "s1"
+    assert est.fusion_weights_["s2"] == 0.0 and est.fusion_weights_["s1"] > 0.0
+    # a course on which s2 shows the wrong terrain throughout: s2 is not listened to
+    course = [("a", 15.0), ("b", 15.0)]
+    shown = synth([(wrong[k], d) for k, d in course], 7)
+    trace = est.run({"s1": synth(course, 8, noise=2.0), "s2": shown})
+    alone = est.run({"s1": synth(course, 8, noise=2.0)})
+    np.testing.assert_allclose(trace.probs, alone.probs, atol=1e-12)
