@@ -360,6 +360,11 @@ class FeatureNovelty:
         """``log f_known(s)`` of scores `s` with nearest class `nearest` under the law of level
         index `b` (all (n,))."""
         s = np.maximum(s, 1e-9)
+        if not hasattr(self, "class_score_law_"):  # saved before per-class laws: pooled gamma
+            k = self.classes_.size
+            self.class_score_shape_ = np.full(k, self.score_shape_)
+            self.class_score_scale_ = np.full(k, self.score_scale_)
+            self.class_score_law_ = np.full(k, "gamma")
         out = stats.gamma.logpdf(s, self.class_score_shape_[nearest],
                                  scale=self.class_score_scale_[nearest])
         whole = b == self.levels_.size - 1

@@ -131,3 +131,17 @@ def test_whole_window_law_is_a_kernel_density_where_the_gamma_law_does_not_fit()
     # with few windows per class the pooled law is used, and chosen the same way
     few = FeatureNovelty(random_state=0).fit(np.concatenate([a[:80], b[:80]]), np.array(["a"] * 80 + ["b"] * 80))
     assert few.class_score_law_[0] == few.class_score_law_[1]
+
+
+def test_a_novelty_model_saved_before_per_class_laws_uses_the_pooled_gamma_law():
+    rng = np.random.default_rng(5)
+    F = np.concatenate([rng.normal(size=(300, 4)), 8.0 + rng.normal(size=(300, 4))])
+    y = np.array(["a"] * 300 + ["b"] * 300)
+    pooled = FeatureNovelty(per_class=False, random_state=0).fit(F, y)
+    old = FeatureNovelty(per_class=False, random_state=0).fit(F, y)
+    for name in ("class_score_shape_", "class_score_scale_", "class_score_law_",
+                 "class_log_scores_", "class_bandwidth_"):
+        delattr(old, name)  # as loaded from a file written by an earlier version
+    assert list(pooled.class_score_law_) == ["gamma", "gamma"]  # Gaussian classes
+    Ft = rng.normal(size=(50, 4)) * 2.0
+    np.testing.assert_allclose(old.log_ratio(Ft), pooled.log_ratio(Ft))
