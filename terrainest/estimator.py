@@ -47,6 +47,8 @@ from terrainest.filters.terrain_filter import TerrainFilter
 from terrainest.fusion import course_indices, filtered_accuracy, fold_ids, fusion_weights
 from terrainest.measurement import SensorModel
 from terrainest.recording import Recording
+from terrainest.reliability import (observed_reliability, observer_keys, observer_signals,
+                                    stream_reliability)
 
 __all__ = ["TerrainEstimator", "BeliefTrace", "PROPERTY_NAMES", "catalogue_properties"]
 
@@ -54,13 +56,6 @@ NEW = "new"
 LEAD_IN = 1.0  # s of signal before a window that the disturbance observer sees first
 NOVELTY_MIN_RELIABILITY = 0.95  # windows more disturbed than this give no novelty evidence
 _PROPERTY_FLOOR_STD = np.array([0.1, 0.05, 0.0002])
-
-
-def _observer_signals(signals: list[np.ndarray], budget: int = 30000) -> list[np.ndarray]:
-    """An equal share of every recording, `budget` samples in all, to fit an observer on
-    (its gate and stuck threshold run over all of it, at Python speed)."""
-    share = max(200, budget // max(1, len(signals)))
-    return [sig[:share] for sig in signals]
 
 
 def _default_sensors() -> dict[str, Any]:
@@ -310,7 +305,7 @@ class TerrainEstimator:
         cobblestone) and a pooled one (key ``""``) for "new" and created classes."""
         def make(signals: list[np.ndarray], ml_fit: bool) -> DisturbanceObserver:
             return DisturbanceObserver(engine="scalar", max_fit_samples=3000, ml_fit=ml_fit).fit(
-                _observer_signals(signals))
+                observer_signals(signals))
 
         out = {"": make([r.signals for r in recs], True)}
         by_class: dict[str, list[np.ndarray]] = {}
@@ -485,69 +480,7 @@ class TerrainEstimator:
     # -- one window ---------------------------------------------------------------------------------
     def _observer_keys(self, sensor: str) -> list[str]:
         """The observer used under each hypothesis (its own terrain's, else the pooled one)."""
-        obs = self.observers_.get(sensor, {})
-        return [h if h in obs else "" for h in self.hypotheses]
-
-    @staticmethod
-    def _window_reliability(obs: DisturbanceObserver, fl: Any, a: np.ndarray, b: np.ndarray,
-                            length: int, cut: np.ndarray | None = None) -> np.ndarray:
-        """Reliability of the windows ``[a, b)`` from an observer's flags; time steps in `cut`
-        (bumps cut out before measuring) count as lost, not as bumps."""
-        lost = fl.lost if cut is None else fl.lost | cut[:, None]
-        bad = np.vstack([np.zeros((1, lost.shape[1])), np.cumsum(lost | fl.stuck, axis=0)])
-        bump = np.vstack([np.zeros((1, lost.shape[1])),
-                          np.cumsum(fl.bump & ~(lost | fl.stuck), axis=0)])
-        r = 1.0 - ((bad[b] - bad[a]) + obs.bump_weight * (bump[b] - bump[a])) / float(length)
-        r = np.clip(r, 0.0, 1.0)
-        return r.min(axis=1) if obs.channel_reduce == "min" else r.mean(axis=1)
-
-    def _stream_reliability(self, sensor: str, rec: Recording, starts: np.ndarray,
-                            cut: np.ndarray | None = None,
-                            flags: dict[str, Any] | None = None) -> np.ndarray:
-        """Observer reliability of the windows at `starts` under every hypothesis, shape (n, H),
-        from one pass of each observer over the (uncut) recording; `cut` marks the time steps
-        cut out as bumps; `flags` caches each observer's flags over the recording (by key)."""
-        fs = rec.sample_rate
-        length = max(1, int(round(self.window * fs)))
-        a = np.searchsorted(rec.t, starts - 1e-9 / fs, side="left")
-        b = np.minimum(a + length, rec.n_samples)
-        keys = self._observer_keys(sensor)
-        flags = {} if flags is None else flags
-        cols = {}
-        for key in dict.fromkeys(keys):
-            obs = self.observers_[sensor][key]
-            if flags.get(key) is None:
-                flags[key] = obs.flags(rec.signals)
-            cols[key] = self._window_reliability(obs, flags[key], a, b, length, cut)
-        return np.stack([cols[k] for k in keys], axis=1)
-
-    def _observed_reliability(self, sensor: str, extended: np.ndarray, length: int,
-                              cuts: np.ndarray | None = None,
-                              pooled: Sequence[Any] | None = None) -> np.ndarray:
-        """Observer reliability under every hypothesis of windows given with their lead-in,
-        shape (n, H); `extended` is (n, n_channels, lead + length), uncut, and only the last
-        `length` samples count (the lead-in lets the observers' filters settle); `cuts`
-        (n, lead + length) marks the time steps cut out as bumps; `pooled` (n,) holds the pooled
-        observer's flags over each window from its first recorded sample, when computed already."""
-        keys = self._observer_keys(sensor)
-        n = extended.shape[0]
-        out = np.ones((n, len(keys)))
-        for i in range(n):
-            sig = extended[i].T
-            start = 0
-            while start < sig.shape[0] - length and np.isnan(sig[start]).all():
-                start += 1  # lead-in before the recording began
-            sig = sig[start:]
-            cut = None if cuts is None else cuts[i, start:]
-            a, b = np.array([sig.shape[0] - length]), np.array([sig.shape[0]])
-            cols = {}
-            for key in dict.fromkeys(keys):
-                obs = self.observers_[sensor][key]
-                fl = pooled[i] if key == "" and pooled is not None else None
-                fl = obs.flags(sig) if fl is None else fl
-                cols[key] = self._window_reliability(obs, fl, a, b, length, cut)[0]
-            out[i] = [cols[k] for k in keys]
-        return out
+        return observer_keys(self.observers_.get(sensor, {}), self.hypotheses)
 
     def _measure(self, panels: Mapping[str, np.ndarray],
                  extended: Mapping[str, np.ndarray] | None = None,
@@ -583,9 +516,9 @@ class TerrainEstimator:
             if observed is not None and s in observed:
                 obs = observed[s]
             elif extended is not None and s in extended:
-                obs = self._observed_reliability(s, extended[s], X.shape[2],
-                                                 None if cuts is None else cuts.get(s),
-                                                 None if pooled is None else pooled.get(s))
+                obs = observed_reliability(self.observers_[s], self._observer_keys(s), extended[s],
+                                           X.shape[2], None if cuts is None else cuts.get(s),
+                                           None if pooled is None else pooled.get(s))
             out[s] = {"loglik": ll, "valid": valid, "observed": obs}
             if memory:
                 # a sensor without a novelty model cannot see that a terrain is new: to it a new
@@ -792,7 +725,8 @@ class TerrainEstimator:
             X, y = windows_at(self._excised(s, rec, cuts[s]), starts, self.window)
             panels[s] = X
             if s in self.observers_:
-                observed[s] = self._stream_reliability(s, rec, starts, cuts[s], flags[s])
+                observed[s] = stream_reliability(self.observers_[s], self._observer_keys(s), rec,
+                                                 starts, self.window, cuts[s], flags[s])
             truth = y if truth is None else np.where(truth == "", y, truth)
         rows = []
         offset, meas = 0, self._measure(panels, observed=observed)
@@ -804,8 +738,9 @@ class TerrainEstimator:
             if out["event"] is not None:
                 out["event"].update({"window": k, "t": float(starts[k] + self.window)})
                 if k + 1 < starts.size:  # the models changed: measure the rest anew
-                    observed = {s: self._stream_reliability(s, recordings[s], starts, cuts[s],
-                                                            flags[s]) for s in observed}
+                    observed = {s: stream_reliability(self.observers_[s], self._observer_keys(s),
+                                                      recordings[s], starts, self.window, cuts[s],
+                                                      flags[s]) for s in observed}
                     offset, meas = k + 1, self._measure({s: panels[s][k + 1:] for s in panels},
                                                         observed={s: v[k + 1:] for s, v in observed.items()})
             rows.append(out)
@@ -920,7 +855,7 @@ class TerrainEstimator:
                     cut[first:] = self._cut_mask(s, block[first:], fl)
                 panel[s] = np.where(cut[:, None], np.nan, block)[leads[s]:].T[None]
                 if s in self.observers_:
-                    # the observers start where `_observed_reliability` does: at the first
+                    # the observers start where `observed_reliability` does: at the first
                     # recorded sample, but no later than the window's own start
                     ext[s], cuts[s] = block.T[None], cut[None]
                     pooled[s] = [fl if first <= leads[s] else None]

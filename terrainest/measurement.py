@@ -371,7 +371,8 @@ class FeatureNovelty:
         for k in np.flatnonzero(self.class_score_law_ == "kde"):
             sel = whole & (nearest == k) & np.isfinite(s)
             if sel.any():
-                out[sel] = _log_kde_density(s[sel], self.class_log_scores_[k], self.class_bandwidth_[k])
+                out[sel] = _log_kde_density(s[sel], self.class_log_scores_[k],
+                                            self.class_bandwidth_[k])
         for i in range(self.cut_bandwidth_.size):
             sel = (b == i) & np.isfinite(s)
             if sel.any():
@@ -399,8 +400,8 @@ class FeatureNovelty:
 
         Computed on the score: ``log f_new(s) - log f_known(s)`` with `f_known` the fitted
         density of known windows' scores at the window's level of `valid` (default whole; by
-        nearest class with `per_class`) and `f_new` flat. Windows below the lowest level get NaN (no evidence). `look_alike`
-        overrides the fitted one (0: the evidence of a new terrain that looks like no known
+        nearest class with `per_class`) and `f_new` flat. Windows below the lowest level get
+        NaN (no evidence). `look_alike` overrides the fitted one (0: the evidence of a new terrain that looks like no known
         one, the look-alike chance then coming only from the window's lost samples)."""
         rho0 = self.look_alike if look_alike is None else look_alike
         if not (isinstance(rho0, (int, float)) and 0.0 <= rho0 < 1.0):
