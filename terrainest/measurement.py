@@ -401,8 +401,9 @@ class FeatureNovelty:
         Computed on the score: ``log f_new(s) - log f_known(s)`` with `f_known` the fitted
         density of known windows' scores at the window's level of `valid` (default whole; by
         nearest class with `per_class`) and `f_new` flat. Windows below the lowest level get
-        NaN (no evidence). `look_alike` overrides the fitted one (0: the evidence of a new terrain that looks like no known
-        one, the look-alike chance then coming only from the window's lost samples)."""
+        NaN (no evidence). `look_alike` overrides the fitted one (0: the evidence of a new
+        terrain that looks like no known one, the look-alike chance then coming only from the
+        window's lost samples)."""
         rho0 = self.look_alike if look_alike is None else look_alike
         if not (isinstance(rho0, (int, float)) and 0.0 <= rho0 < 1.0):
             raise ValueError(f"look_alike must be in [0, 1), got {look_alike!r}")
