@@ -40,7 +40,7 @@ from terrainest.filters.likelihood import (
     posterior_to_loglik,
     temper,
 )
-from terrainest.filters.looks import look_prior, new_loglik, predict_looks
+from terrainest.filters.looks import look_prior, new_loglik, predict_look_counts, predict_looks, urn_looks
 from terrainest.filters.properties import PropertyFilter, gaussian_mixture_moments
 from terrainest.filters.terrain_filter import NEW, TerrainFilter, filter_update_benchmark
 
@@ -51,7 +51,7 @@ __all__ = [
     "posterior_to_loglik", "novelty_loglik_ratio", "combine_new_hypothesis", "floor_loglik",
     "temper", "measurement_loglik",
     "DisturbanceObserver", "DisturbanceFlags", "ExcursionDetector",
-    "look_prior", "predict_looks", "new_loglik",
+    "look_prior", "predict_looks", "new_loglik", "predict_look_counts", "urn_looks",
     "PropertyFilter", "gaussian_mixture_moments",
     "nees", "nis", "chi2_band", "ConsistencyResult", "check_nees", "check_nis",
     "assert_nees_consistent", "assert_nis_consistent", "expected_calibration_error", "brier_score",

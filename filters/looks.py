@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import logsumexp
 
-__all__ = ["look_prior", "predict_looks", "new_loglik"]
+__all__ = ["look_prior", "predict_looks", "new_loglik", "predict_look_counts", "urn_looks"]
 
 
 def look_prior(class_prior, look_alike: float) -> np.ndarray:
@@ -115,3 +115,58 @@ def new_loglik(log_q_pred: np.ndarray, loglik_looks: np.ndarray) -> tuple[float,
     a = log_q_pred + loglik_looks
     ll = float(logsumexp(a))
     return ll, a - ll
+
+
+# -- a never-seen terrain's mix of looks ---------------------------------------------------------
+# A look held for the whole visit (`predict_looks` with keep = 1) fits a sensor that sees the new
+# terrain as one known class. A sensor may instead see it as a mix: to the leg, carpet is floor in
+# some windows and brick in others. Then the terrain has a latent mix ``theta`` of looks, drawn
+# from ``Dirichlet(alpha prior)`` when the robot enters it, and every window's look is drawn from
+# ``theta``. Given the (soft) counts ``n`` of the looks seen on this visit, the next window's look
+# is ``(alpha prior + n) / (alpha + sum n)`` (the Polya urn); the counts grow by each window's
+# look posterior times its weight, and are scaled by ``s / (s + e)`` on prediction (the mass that
+# stays on the visit; what enters starts with no counts). With hard looks and a single visit
+# this is the Dirichlet-multinomial predictive, exact (validated against its closed-form
+# marginal likelihood, tests/filters/test_looks.py); with soft looks, adding the posterior to the
+# counts is an assumed-density step, checked against enumeration of every look sequence there.
+# ``alpha`` large draws every window's look from the prior (the per-window look-alike mixture);
+# ``alpha`` small soon follows the visit's own mix.
+
+
+def predict_look_counts(counts: np.ndarray | None, n_looks: int, stay: float,
+                        enter: float) -> np.ndarray:
+    """Soft counts of the looks seen on the current visit, predicted: shape (K + 1,).
+
+    Parameters
+    ----------
+    counts : ndarray, shape (K + 1,), or None
+        Counts after the last window (None: no visit yet).
+    n_looks : int
+        K + 1.
+    stay, enter : float
+        Predicted probability mass that stays in "new" and that enters it from known classes.
+    """
+    if counts is None or not (stay > 0):
+        return np.zeros(n_looks)
+    return np.asarray(counts, dtype=float) * (stay / (stay + max(enter, 0.0)))
+
+
+def urn_looks(log_prior: np.ndarray, counts: np.ndarray, concentration: float) -> np.ndarray:
+    """Predicted log belief over the next window's look, ``log((alpha prior + n) / (alpha +
+    sum n))``, shape (K + 1,).
+
+    Parameters
+    ----------
+    log_prior : ndarray, shape (K + 1,)
+        From `look_prior`.
+    counts : ndarray, shape (K + 1,)
+        From `predict_look_counts` (non-negative).
+    concentration : float
+        ``alpha`` > 0 of the Dirichlet law of the visit's mix of looks.
+    """
+    alpha = float(concentration)
+    if not (np.isfinite(alpha) and alpha > 0):
+        raise ValueError(f"concentration must be a positive number, got {concentration!r}")
+    counts = np.asarray(counts, dtype=float)
+    with np.errstate(divide="ignore"):
+        return np.log(alpha * np.exp(log_prior) + counts) - np.log(alpha + counts.sum())

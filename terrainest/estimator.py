@@ -41,7 +41,8 @@ from terrainest.belief import PROPERTY_NAMES, BeliefTrace, catalogue_properties
 from terrainest.filters.disturbance import DisturbanceObserver
 from terrainest.filters.excursion import ExcursionDetector
 from terrainest.filters.likelihood import floor_loglik
-from terrainest.filters.looks import look_prior, new_loglik, predict_looks
+from terrainest.filters.looks import (look_prior, new_loglik, predict_look_counts, predict_looks,
+                                      urn_looks)
 from terrainest.filters.properties import PropertyFilter
 from terrainest.filters.terrain_filter import TerrainFilter
 from terrainest.fusion import course_indices, filtered_accuracy, fold_ids, fusion_weights
@@ -136,9 +137,23 @@ class TerrainEstimator:
         with ``terrainest evaluate --protocol filter`` (never-seen carpet called new / false
         "new" on known terrain in the same courses), ``look_memory=1, new_entry_weight=0.01``:
         seed 0 88.1% / 4.0%, seed 1 98.1% / 2.7% (dropout + bumps 96.7% / 96.7%); with 0.02:
-        89.7% / 4.7% and 98.1% / 3.3%. Not the default: a poorly trained sensor then calls
-        known terrain new unopposed (30 s of training per terrain,
-        tests/terrainest/test_faults_protocol.py: fused 33% against the leg's 81% alone).
+        89.7% / 4.7% and 98.1% / 3.3% (both with the novelty calibration before per-class
+        laws). Not the default: a poorly trained sensor then calls known terrain new unopposed
+        (30 s of training per terrain, tests/terrainest/test_faults_protocol.py: fused 33%
+        against the leg's 81% alone).
+    look_mix : float, optional
+        Concentration ``alpha`` > 0 of a never-seen terrain's mix of looks
+        (`terrainest.filters.urn_looks`; exclusive with `look_memory`). The terrain has a
+        latent mix of looks per sensor, drawn from ``Dirichlet(alpha prior)`` on entry, and
+        every window's look is drawn from it: a sensor to which a carpet is floor in some
+        windows and brick in others stops voting against "new" once the mix is learnt. Large
+        ``alpha`` is the default per-window mixture. On the ``filter`` protocol's seed-0 and
+        seed-1 courses (carpet never seen), ``look_mix=2`` called carpet new in 97.3% / 99.7%
+        of its windows on clean courses (defaults: 93.9% / 97.7%) and 85.7% / 94.5% with 20%
+        dropout and bumps (77.5% / 71.5%), with false "new" on known terrain 3.1% / 2.6% clean
+        (2.0% / 1.8%) and known-terrain accuracy 96.2% / 96.7% (97.3% / 97.5%); the courses
+        are the protocol's, the fault draws not. Not the default: it costs known-terrain
+        accuracy.
     random_state : int, Generator or None
 
     Attributes
@@ -168,7 +183,8 @@ class TerrainEstimator:
                  min_new_windows: int = 30, retrain_every: int = 20, max_per_class: int = 500,
                  n_folds: int = 3, disturbance: bool = True, excise: bool = True,
                  look_alike: Mapping[str, float] | None = None, look_memory: float = 0.0,
-                 new_entry_weight: float = 1.0, random_state: Any = None) -> None:
+                 look_mix: float | None = None, new_entry_weight: float = 1.0,
+                 random_state: Any = None) -> None:
         self.sensors = sensors
         self.window = window
         self.hop = hop
@@ -185,6 +201,7 @@ class TerrainEstimator:
         self.excise = excise
         self.look_alike = look_alike
         self.look_memory = look_memory
+        self.look_mix = look_mix
         self.new_entry_weight = new_entry_weight
         self.random_state = random_state
 
@@ -209,6 +226,13 @@ class TerrainEstimator:
         lm = self.look_memory
         if isinstance(lm, bool) or not (isinstance(lm, (int, float)) and 0.0 <= lm <= 1.0):
             raise ValueError(f"look_memory must be a probability in [0, 1], got {lm!r}")
+        mix = self.look_mix
+        if mix is not None:
+            if isinstance(mix, bool) or not (isinstance(mix, (int, float)) and math.isfinite(mix) and mix > 0):
+                raise ValueError(f"look_mix must be None or a positive number, got {mix!r}")
+            if lm > 0:
+                raise ValueError("look_memory and look_mix are two models of a never-seen terrain's "
+                                 "look; set one of them (look_memory=0 or look_mix=None)")
         if not (0 < self.floor < 1):
             raise ValueError(f"floor must be in (0, 1), got {self.floor!r}")
         for name in ("min_new_windows", "retrain_every", "max_per_class", "n_folds"):
@@ -466,6 +490,7 @@ class TerrainEstimator:
             self._created: dict[str, dict[str, list[np.ndarray]]] = {}
         self._new_streak = 0
         self._looks: dict[str, np.ndarray] = {}
+        self._look_counts: dict[str, np.ndarray] = {}
         self._last_map: str | None = None
         self._stream: dict[str, np.ndarray] = {}
         self._history: dict[str, np.ndarray] = {}
@@ -497,7 +522,8 @@ class TerrainEstimator:
         where missing, ``valid`` (n,) and ``observed`` (n, H) or None.
         """
         out: dict[str, dict[str, np.ndarray]] = {}
-        memory = getattr(self, "look_memory", 0.0) > 0 and self.new_terrain  # older files: 0
+        memory = (getattr(self, "look_memory", 0.0) > 0  # older files: 0
+                  or getattr(self, "look_mix", None) is not None) and self.new_terrain
         for s, X in panels.items():
             model = self.models_[s]
             nov = getattr(model, "novelty_", None)
@@ -548,7 +574,13 @@ class TerrainEstimator:
         for s, m in meas.items():
             ll = m["loglik"][j]
             q_pred = None
-            if "look_prior" in m:
+            mix = getattr(self, "look_mix", None)  # older files: none
+            if "look_prior" in m and mix is not None:
+                counts = predict_look_counts(self._look_counts.get(s), m["look_prior"].size,
+                                             stay, enter)
+                self._look_counts[s] = counts  # updated below when the window is measured
+                q_pred = urn_looks(m["look_prior"], counts, float(mix))
+            elif "look_prior" in m:
                 q_pred = predict_looks(self._looks.get(s), m["look_prior"], stay, enter,
                                        float(self.look_memory))
                 self._looks[s] = q_pred  # updated below when the window is measured
@@ -575,7 +607,11 @@ class TerrainEstimator:
             contribution = w * ll
             if q_pred is not None and w > 0:
                 # the window under each look: like class k, class k's; like none, the novelty
-                contribution[-1], self._looks[s] = new_loglik(q_pred, contribution)
+                contribution[-1], log_q = new_loglik(q_pred, contribution)
+                if mix is not None:  # the window's look, counted by its weight
+                    self._look_counts[s] = counts + w * np.exp(log_q)
+                else:
+                    self._looks[s] = log_q
                 ll[-1] = new_loglik(q_pred, ll)[0]  # the sensor's own view, untempered
             rows[s], weights[s] = ll, w
             if w > 0:
@@ -661,6 +697,7 @@ class TerrainEstimator:
         self.filter_.add_class(name)
         self._created[name] = {s: [] for s in self.sensor_names_}
         self._looks = {}  # the classes changed: every look starts from its prior again
+        self._look_counts = {}
         if z is not None:
             self.class_properties_[name] = z
         self._new_streak = 0

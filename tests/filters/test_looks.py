@@ -7,7 +7,7 @@ import pytest
 from scipy.special import logsumexp
 
 from terrainest.filters import hmm_filter, sticky_transition_matrix
-from terrainest.filters.looks import look_prior, new_loglik, predict_looks
+from terrainest.filters.looks import look_prior, new_loglik, predict_look_counts, predict_looks, urn_looks
 
 
 def _expanded_model(A: np.ndarray, prior: np.ndarray, keep: float) -> np.ndarray:
@@ -105,3 +105,71 @@ def test_a_look_drawn_afresh_every_window_is_the_per_window_mixture():
 def test_bad_look_priors_are_refused(prior, rho, match):
     with pytest.raises(ValueError, match=match):
         look_prior(prior, rho)
+
+
+# -- a never-seen terrain's mix of looks (Polya urn) ---------------------------------------------
+def _urn_visit(log_prior, L, alpha, weights=None):
+    """Sum of the "new" log-likelihoods of one visit's windows `L` (T, C) under the urn."""
+    counts, total = None, 0.0
+    for t, row in enumerate(L):
+        c = predict_look_counts(counts, log_prior.size, 1.0 if t else 0.0, 0.0)
+        ll, log_q = new_loglik(urn_looks(log_prior, c, alpha), row)
+        total += ll
+        counts = c + (1.0 if weights is None else weights[t]) * np.exp(log_q)
+    return total
+
+
+def _dirichlet_multinomial(seq, p, alpha):
+    from scipy.special import gammaln
+
+    n = np.bincount(seq, minlength=p.size)
+    return float(gammaln(alpha) - gammaln(alpha + len(seq)) + np.sum(gammaln(alpha * p + n) - gammaln(alpha * p)))
+
+
+@pytest.mark.parametrize("alpha", [0.3, 2.0, 20.0])
+def test_urn_with_hard_looks_is_the_dirichlet_multinomial(alpha):
+    """When every window's look is known, the urn's predictives multiply to the closed-form
+    Dirichlet-multinomial probability of the look sequence."""
+    rng = np.random.default_rng(1)
+    log_prior = look_prior([0.2, 0.5, 0.3], 0.7)
+    seq = rng.integers(0, 4, size=25)
+    L = np.full((25, 4), -np.inf)
+    L[np.arange(25), seq] = 0.0
+    got = _urn_visit(log_prior, L, alpha)
+    assert got == pytest.approx(_dirichlet_multinomial(seq, np.exp(log_prior), alpha), abs=1e-10)
+
+
+def test_urn_with_soft_looks_is_close_to_enumerating_every_look_sequence():
+    """With uncertain looks the counts grow by the look posterior (an assumed-density step):
+    over six windows, within 0.35 nats of the exact marginal likelihood (every one of the 3^6
+    look sequences, weighted by its Dirichlet-multinomial probability), and unbiased."""
+    import itertools
+
+    rng = np.random.default_rng(0)
+    log_prior = look_prior([0.5, 0.5], 0.6)
+    p = np.exp(log_prior)
+    errors = []
+    for _ in range(20):
+        L = rng.normal(scale=1.5, size=(6, 3))
+        exact = logsumexp([_dirichlet_multinomial(np.array(seq), p, 2.0) + L[np.arange(6), seq].sum()
+                           for seq in itertools.product(range(3), repeat=6)])
+        errors.append(_urn_visit(log_prior, L, 2.0) - exact)
+    assert np.max(np.abs(errors)) < 0.35 and abs(np.mean(errors)) < 0.05
+
+
+def test_urn_limits_and_arguments():
+    rng = np.random.default_rng(2)
+    log_prior = look_prior([0.4, 0.6], 0.5)
+    L = rng.normal(size=(10, 3))
+    # a huge concentration draws every window's look from the prior: the per-window mixture
+    per_window = sum(logsumexp(log_prior + row) for row in L)
+    assert _urn_visit(log_prior, L, 1e12) == pytest.approx(per_window, abs=1e-8)
+    # counts of a visit that is left: what stays keeps its share, what enters starts afresh
+    np.testing.assert_allclose(predict_look_counts(np.array([2.0, 1.0, 1.0]), 3, 0.3, 0.1),
+                               [1.5, 0.75, 0.75])
+    np.testing.assert_array_equal(predict_look_counts(np.ones(3), 3, 0.0, 0.5), np.zeros(3))
+    np.testing.assert_array_equal(predict_look_counts(None, 3, 0.9, 0.1), np.zeros(3))
+    np.testing.assert_allclose(np.exp(urn_looks(log_prior, np.zeros(3), 2.0)), np.exp(log_prior))
+    for bad in (0.0, -1.0, np.inf, np.nan):
+        with pytest.raises(ValueError, match="concentration"):
+            urn_looks(log_prior, np.zeros(3), bad)

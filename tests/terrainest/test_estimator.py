@@ -110,14 +110,15 @@ def _stream(est, recs, chunk=37):
     return np.array(posts)
 
 
-@pytest.mark.parametrize("look_memory", [0.0, 1.0])
-def test_step_streaming_equals_run_without_observer(fitted, look_memory):
+@pytest.mark.parametrize("look_memory, look_mix", [(0.0, None), (1.0, None), (0.0, 2.0)])
+def test_step_streaming_equals_run_without_observer(fitted, look_memory, look_mix):
     import copy
 
     est = copy.deepcopy(fitted)
     est.observers_ = {}
     est.excisers_ = {}
     est.look_memory = look_memory
+    est.look_mix = look_mix
     recs = course_recordings([("a", 6.0), ("d", 6.0), ("c", 6.0)], 500)
     trace = est.run(recs)
     posts = _stream(est, recs)
@@ -315,3 +316,34 @@ def test_fusion_check_drops_a_sensor_that_is_wrong_about_whole_runs():
     trace = est.run({"s1": synth(course, 8, noise=2.0), "s2": shown})
     alone = est.run({"s1": synth(course, 8, noise=2.0)})
     np.testing.assert_allclose(trace.probs, alone.probs, atol=1e-12)
+
+
+def test_look_mix_learns_a_new_terrain_that_looks_like_two_known_ones():
+    """To s1 the never-seen terrain e looks like a and c in turn (2 s each); to s2 it is new.
+    Drawn afresh every window, s1's look votes against "new" all along; as a mix of looks
+    learnt over the visit (a Polya urn), it stops."""
+    course = [("b", 10.0)] + [("a", 2.0), ("c", 2.0)] * 7 + [("a", 2.0)]
+    s1 = synth(course, 300)
+    labels = np.where(s1.t >= 10.0, "e", np.asarray(s1.labels))
+    recs = {"s1": s1.replace(labels=labels), "s2": synth([("b", 10.0), ("e", 30.0)], 301)}
+    recall = {}
+    for mix in (None, 2.0):
+        est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
+                                        "s2": SpectralFeatureClassifier(n_bands=8)},
+                               window=1.0, expected_duration=10.0, auto_label=False,
+                               look_mix=mix, random_state=0).fit(training())
+        trace = est.run(recs)
+        late = (trace.truth == "e") & (trace.time_since_switch() >= 3.0)
+        recall[mix] = np.mean(trace.map[late] == "new")
+        assert np.all(trace.map[(trace.truth == "b") & (trace.time_since_switch() >= 3.0)] == "b")
+    assert recall[2.0] >= 0.95 and recall[2.0] >= recall[None] + 0.05  # here 1.0 vs 0.91
+
+
+@pytest.mark.parametrize("mix, memory", [(0.0, 0.0), (-1.0, 0.0), (True, 0.0), ("2", 0.0),
+                                         (float("inf"), 0.0), (2.0, 1.0)])
+def test_bad_look_mix_is_refused(mix, memory):
+    est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
+                                    "s2": SpectralFeatureClassifier(n_bands=8)},
+                           window=1.0, look_mix=mix, look_memory=memory)
+    with pytest.raises(ValueError, match="look_mix"):
+        est.fit(training(seconds=20.0))
