@@ -319,3 +319,27 @@ def test_look_belief_stays_a_distribution(K, rho, keep, data):
         assert looks[live].min() - 1e-9 <= ll <= looks[live].max() + 1e-9
         assert abs(np.logaddexp.reduce(log_q)) < 1e-9
         assert not np.isnan(log_q).any()
+
+
+@FUZZ
+@given(st.integers(1, 12), st.floats(0.0, 1.0), st.floats(1e-3, 1e3), st.data())
+def test_look_mix_stays_a_distribution(K, rho, alpha, data):
+    """Any class prior, look-alike and concentration, any masses and window log-likelihoods:
+    the urn's counts stay non-negative, its look belief a normalised log distribution, and the
+    likelihood of "new" lies between the smallest and largest possible look's."""
+    from terrainest.filters import look_prior, new_loglik, predict_look_counts, urn_looks
+
+    pi = data.draw(hnp.arrays(np.float64, K, elements=st.floats(1e-6, 1.0)))
+    log_prior = look_prior(pi, rho)
+    counts = None
+    for _ in range(data.draw(st.integers(1, 8))):
+        stay, enter = data.draw(st.floats(0.0, 1.0)), data.draw(st.floats(0.0, 1.0))
+        counts = predict_look_counts(counts, K + 1, stay, enter)
+        q = urn_looks(log_prior, counts, alpha)
+        assert abs(np.logaddexp.reduce(q)) < 1e-9 and not np.isnan(q).any()
+        looks = data.draw(hnp.arrays(np.float64, K + 1, elements=st.floats(-50, 50)))
+        ll, log_q = new_loglik(q, looks)
+        live = np.isfinite(q)
+        assert looks[live].min() - 1e-9 <= ll <= looks[live].max() + 1e-9
+        counts = counts + data.draw(st.floats(0.0, 1.0)) * np.exp(log_q)
+        assert np.all(counts >= 0) and np.isfinite(counts).all()
