@@ -40,7 +40,8 @@ from terrainest.filters.likelihood import (
     posterior_to_loglik,
     temper,
 )
-from terrainest.filters.looks import look_prior, new_loglik, predict_look_counts, predict_looks, urn_looks
+from terrainest.filters.looks import (look_prior, new_loglik, predict_look_counts, predict_looks,
+                                      urn_looks)
 from terrainest.filters.properties import PropertyFilter, gaussian_mixture_moments
 from terrainest.filters.terrain_filter import NEW, TerrainFilter, filter_update_benchmark
 

@@ -571,10 +571,10 @@ class TerrainEstimator:
         total = np.zeros(len(self.hypotheses))
         present = False
         rows, weights = {}, {}
+        mix = getattr(self, "look_mix", None)  # older files: none
         for s, m in meas.items():
             ll = m["loglik"][j]
             q_pred = None
-            mix = getattr(self, "look_mix", None)  # older files: none
             if "look_prior" in m and mix is not None:
                 counts = predict_look_counts(self._look_counts.get(s), m["look_prior"].size,
                                              stay, enter)

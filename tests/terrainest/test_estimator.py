@@ -220,6 +220,18 @@ def test_look_alike_reaches_the_named_sensor_only():
     assert est.models_["s2"].novelty_.look_alike == 0.5
 
 
+def _new_recall(recs, **options):
+    """Share of the never-seen terrain e's windows (3 s after it begins) called "new" by a
+    two-sensor estimator with `options`, and the trace."""
+    est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
+                                    "s2": SpectralFeatureClassifier(n_bands=8)},
+                           window=1.0, expected_duration=10.0, auto_label=False,
+                           random_state=0, **options).fit(training())
+    trace = est.run(recs)
+    late = (trace.truth == "e") & (trace.time_since_switch() >= 3.0)
+    return np.mean(trace.map[late] == "new"), trace
+
+
 def test_look_memory_lets_the_sensor_that_sees_novelty_decide():
     """A never-seen terrain that looks like a known one to one sensor: held per visit, that
     sensor's look is learnt and stops voting against "new"; drawn afresh every window, it
@@ -228,15 +240,7 @@ def test_look_memory_lets_the_sensor_that_sees_novelty_decide():
     s1 = synth(course_s1, 300)  # to s1 the new terrain e is a
     recs = {"s1": s1.replace(labels=np.where(s1.labels == "a", "e", s1.labels)),
             "s2": synth(course_s2, 301)}  # to s2 it is new, but close to b
-    recall = {}
-    for memory in (0.0, 1.0):
-        est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
-                                        "s2": SpectralFeatureClassifier(n_bands=8)},
-                               window=1.0, expected_duration=10.0, auto_label=False,
-                               look_memory=memory, random_state=0).fit(training())
-        trace = est.run(recs)
-        late = (trace.truth == "e") & (trace.time_since_switch() >= 3.0)
-        recall[memory] = np.mean(trace.map[late] == "new")
+    recall = {memory: _new_recall(recs, look_memory=memory)[0] for memory in (0.0, 1.0)}
     assert recall[1.0] >= 0.95 and recall[1.0] >= recall[0.0] + 0.1  # here 1.0 vs 0.83
 
 
@@ -328,13 +332,7 @@ def test_look_mix_learns_a_new_terrain_that_looks_like_two_known_ones():
     recs = {"s1": s1.replace(labels=labels), "s2": synth([("b", 10.0), ("e", 30.0)], 301)}
     recall = {}
     for mix in (None, 2.0):
-        est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
-                                        "s2": SpectralFeatureClassifier(n_bands=8)},
-                               window=1.0, expected_duration=10.0, auto_label=False,
-                               look_mix=mix, random_state=0).fit(training())
-        trace = est.run(recs)
-        late = (trace.truth == "e") & (trace.time_since_switch() >= 3.0)
-        recall[mix] = np.mean(trace.map[late] == "new")
+        recall[mix], trace = _new_recall(recs, look_mix=mix)
         assert np.all(trace.map[(trace.truth == "b") & (trace.time_since_switch() >= 3.0)] == "b")
     assert recall[2.0] >= 0.95 and recall[2.0] >= recall[None] + 0.05  # here 1.0 vs 0.91
 
