@@ -30,6 +30,7 @@ from terrainest.filters.hmm import (
     hmm_filter,
     hmm_smoother,
     p_stay,
+    stationary_distribution,
     sticky_transition_matrix,
 )
 from terrainest.filters.likelihood import (
@@ -47,7 +48,7 @@ from terrainest.filters.terrain_filter import NEW, TerrainFilter, filter_update_
 
 __all__ = [
     "HMMPosterior", "HMMSmoothed", "hmm_filter", "hmm_smoother", "fixed_lag_smoother", "p_stay",
-    "sticky_transition_matrix", "check_transition_matrix",
+    "sticky_transition_matrix", "stationary_distribution", "check_transition_matrix",
     "TerrainFilter", "NEW", "filter_update_benchmark",
     "posterior_to_loglik", "novelty_loglik_ratio", "combine_new_hypothesis", "floor_loglik",
     "temper", "measurement_loglik",

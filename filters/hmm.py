@@ -42,6 +42,7 @@ __all__ = [
     "fixed_lag_smoother",
     "p_stay",
     "sticky_transition_matrix",
+    "stationary_distribution",
     "check_transition_matrix",
     "check_probabilities",
     "check_log_likelihoods",
@@ -303,6 +304,37 @@ def sticky_transition_matrix(n_states: int, *, p_stay: float | None = None,
 # ---------------------------------------------------------------------------------------------
 # inference
 # ---------------------------------------------------------------------------------------------
+def stationary_distribution(transition_matrix) -> np.ndarray:
+    """The stationary distribution ``pi = pi A`` of a row-stochastic transition matrix.
+
+    The belief that predict steps alone converge to: where the terrain process spends its time
+    in the long run, which is the natural belief before any measurement. Uniform for a doubly
+    stochastic matrix (`sticky_transition_matrix` with ``new_entry_weight = 1``); with a smaller
+    weight, "new" gets less. Solved as the least-squares solution of ``pi (A - I) = 0``,
+    ``sum(pi) = 1`` (for a chain with several closed classes, where it is not unique, one of
+    the stationary distributions). Validated against many predict steps from a uniform belief
+    (tests/filters/test_hmm.py).
+
+    Parameters
+    ----------
+    transition_matrix : array_like, shape (K, K)
+        Row-stochastic; rows are "from" states.
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        Non-negative, sums to 1.
+    """
+    A = check_transition_matrix(transition_matrix)
+    K = A.shape[0]
+    M = np.vstack([A.T - np.eye(K), np.ones((1, K))])
+    b = np.zeros(K + 1)
+    b[-1] = 1.0
+    pi = np.linalg.lstsq(M, b, rcond=None)[0]
+    pi = np.clip(pi, 0.0, None)
+    return pi / pi.sum()
+
+
 def _logsumexp(a: np.ndarray, axis: int) -> np.ndarray:
     """log(sum(exp(a))) along `axis`, exact for -inf entries, without warnings."""
     m = np.max(a, axis=axis, keepdims=True)

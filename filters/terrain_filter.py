@@ -28,6 +28,7 @@ from terrainest.filters.hmm import (
     check_probabilities,
     check_transition_matrix,
     hmm_filter,
+    stationary_distribution,
     sticky_transition_matrix,
 )
 
@@ -68,8 +69,11 @@ class TerrainFilter:
         Time per step (s); default 1.5 s (seed B's window).
     new_terrain : bool
         Add the ``"new"`` hypothesis after the classes.
-    initial_probs : array_like, shape (H,), optional
-        Belief before the first step; default uniform.
+    initial_probs : array_like, shape (H,), or "stationary", optional
+        Belief before the first step; default uniform. ``"stationary"``: the stationary
+        distribution of the transition matrix (`terrainest.filters.hmm.stationary_distribution`;
+        uniform when ``new_entry_weight = 1``), recomputed when a class is added, so that steps
+        without measurements leave the belief where it is.
     method : {"exponential", "geometric"}
         How `p_stay` follows from `expected_duration` (see :func:`terrainest.filters.hmm.p_stay`).
     new_entry_weight : float
@@ -114,8 +118,13 @@ class TerrainFilter:
         else:
             A = self._sticky(H)
         self._set_transition(A)
+        self._stationary_initial = isinstance(initial_probs, str) and initial_probs == "stationary"
         if initial_probs is None:
             self._initial = None
+        elif self._stationary_initial:
+            self._initial = stationary_distribution(A)
+        elif isinstance(initial_probs, str):
+            raise ValueError(f"initial_probs must be probabilities or 'stationary', got {initial_probs!r}")
         else:
             self._initial = check_probabilities(initial_probs, H)
         self.reset()
@@ -326,6 +335,8 @@ class TerrainFilter:
             self._initial = grow(self._initial)
         self._set_classes(self.classes + (name,))
         self._set_transition(A if A is not None else self._sticky(H + 1))
+        if getattr(self, "_stationary_initial", False):  # older files: no such flag
+            self._initial = stationary_distribution(self._A)
         return self
 
     def __repr__(self) -> str:

@@ -86,11 +86,14 @@ class TerrainEstimator:
         Expected time on one terrain in s (sets the filter's stickiness).
     new_entry_weight : float
         How likely a switch goes to a never-seen terrain rather than to one given known one
-        (`terrainest.filters.TerrainFilter`'s `new_entry_weight`; default 1). Below 1, new
-        terrains are met more rarely than known ones are switched between. With held looks
-        (`look_memory`) this entry cost is paid once per visit, so it stops short runs of
-        unusual windows on known terrain from being called new while a long visit to a
-        never-seen terrain still is; without them it is paid in every window.
+        (`terrainest.filters.TerrainFilter`'s `new_entry_weight`; default 0.3). Below 1, new
+        terrains are met more rarely than known ones are switched between. With a mix of looks
+        learnt over the visit (`look_mix`, the default) or held looks (`look_memory`) this
+        entry cost is paid once per visit, so it stops short runs of unusual windows on known
+        terrain from being called new while a long visit to a never-seen terrain still is;
+        with looks drawn afresh every window it is paid in every window (with
+        ``look_mix=None`` the former default of 1 suits better: 0.3 then cut the ``filter``
+        protocol's carpet recall with dropout and bumps from 77.8% to 68.4%, seed 0).
     floor : float
         Likelihood floor in (0, 1): one window moves the log-odds by at most ``log(1/floor)``.
     fusion_weights : "auto" or dict of str -> float
@@ -140,20 +143,24 @@ class TerrainEstimator:
         89.7% / 4.7% and 98.1% / 3.3% (both with the novelty calibration before per-class
         laws). Not the default: a poorly trained sensor then calls known terrain new unopposed
         (30 s of training per terrain, tests/terrainest/test_faults_protocol.py: fused 33%
-        against the leg's 81% alone).
-    look_mix : float, optional
+        against the leg's 81% alone). Above 0 it needs ``look_mix=None``.
+    look_mix : float or None
         Concentration ``alpha`` > 0 of a never-seen terrain's mix of looks
-        (`terrainest.filters.urn_looks`; exclusive with `look_memory`). The terrain has a
-        latent mix of looks per sensor, drawn from ``Dirichlet(alpha prior)`` on entry, and
-        every window's look is drawn from it: a sensor to which a carpet is floor in some
-        windows and brick in others stops voting against "new" once the mix is learnt. Large
-        ``alpha`` is the default per-window mixture. On the ``filter`` protocol's seed-0 and
-        seed-1 courses (carpet never seen), ``look_mix=2`` called carpet new in 97.3% / 99.7%
-        of its windows on clean courses (defaults: 93.9% / 97.7%) and 85.7% / 94.5% with 20%
-        dropout and bumps (77.5% / 71.5%), with false "new" on known terrain 3.1% / 2.6% clean
-        (2.0% / 1.8%) and known-terrain accuracy 96.2% / 96.7% (97.3% / 97.5%); the courses
-        are the protocol's, the fault draws not. Not the default: it costs known-terrain
-        accuracy.
+        (`terrainest.filters.urn_looks`; default 1; exclusive with `look_memory`: set
+        ``look_mix=None`` to use that, or to score every window by the per-window look-alike
+        mixture). The terrain has a latent mix of looks per sensor, drawn from
+        ``Dirichlet(alpha prior)`` on entry, and every window's look is drawn from it: a sensor
+        to which a carpet is floor in some windows and brick in others stops voting against
+        "new" once the mix is learnt. Large ``alpha`` is the per-window mixture. Measured with
+        ``terrainest evaluate --protocol filter --seed N`` (seeds 0 / 1 / 2; carpet never
+        seen), against ``look_mix=None, new_entry_weight=1``: carpet called new with 20%
+        dropout and bumps 82.7 / 90.6 / 83.9% of its windows (77.8 / 75.4 / 61.4%), on clean
+        courses 96.0 / 100.0 / 97.6% (94.2 / 98.1 / 93.6%); false "new" on known terrain at
+        most 4.8% in any condition (4.2%); fused accuracy with dropout and bumps 96.8 / 97.4 /
+        94.9% (95.6 / 96.6 / 94.3%), on clean courses 97.4 / 97.2 / 98.0% (98.0 / 97.8 /
+        98.0%). ``alpha`` and `new_entry_weight` were chosen on seeds 0 and 1 (alpha 0.5 to 4,
+        weight 0.2 to 3: higher recall always came with more than 5% false "new" on seed 1);
+        seed 2 was held out.
     random_state : int, Generator or None
 
     Attributes
@@ -183,7 +190,7 @@ class TerrainEstimator:
                  min_new_windows: int = 30, retrain_every: int = 20, max_per_class: int = 500,
                  n_folds: int = 3, disturbance: bool = True, excise: bool = True,
                  look_alike: Mapping[str, float] | None = None, look_memory: float = 0.0,
-                 look_mix: float | None = None, new_entry_weight: float = 1.0,
+                 look_mix: float | None = 1.0, new_entry_weight: float = 0.3,
                  random_state: Any = None) -> None:
         self.sensors = sensors
         self.window = window
@@ -479,9 +486,12 @@ class TerrainEstimator:
     def reset(self) -> "TerrainEstimator":
         """Forget the belief and the streaming buffers (not the learned models)."""
         self._check_fitted()
+        # the belief before any window: the terrain process's stationary law (uniform with
+        # new_entry_weight 1), which windows without measurements then leave unchanged
         self.filter_ = TerrainFilter(list(self.classes_), new_terrain=self.new_terrain,
                                      expected_duration=self.expected_duration, dt=self._step,
-                                     new_entry_weight=getattr(self, "new_entry_weight", 1.0))
+                                     new_entry_weight=getattr(self, "new_entry_weight", 1.0),
+                                     initial_probs="stationary")
         self.property_filter_ = PropertyFilter(PROPERTY_NAMES, process_std=[0.05, 0.02, 2e-4],
                                                dt=self._step, initial_mean=[7.0, 0.5, 0.002],
                                                initial_std=[3.0, 0.5, 0.005])
@@ -752,9 +762,9 @@ class TerrainEstimator:
         are added to the estimator (as `partial_fit` would).
         """
         self._check_run_input(recordings)
+        starts = window_grid(recordings, self.window, self._step)  # may refuse: before any reset
         if reset:
             self.reset()
-        starts = window_grid(recordings, self.window, self._step)
         panels, observed, truth = {}, {}, None
         flags = {s: {"": self._pooled_flags(s, rec.signals)} for s, rec in recordings.items()}
         cuts = {s: self._cut_mask(s, rec.signals, flags[s][""]) for s, rec in recordings.items()}

@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from fuzzing import fuzz_examples, fuzz_settings
 from terrainest import Recording, SpectralFeatureClassifier, TerrainEstimator
+from terrainest.filters import stationary_distribution
 from terrainest.physics.sensors import inject_faults
 
 FUZZ = fuzz_settings(30)
@@ -98,8 +99,11 @@ def test_run_on_a_completely_lost_course_predicts_only(est):
     assert_trace_valid(est, trace)
     for s in recs:
         assert np.all(trace.reliability[s] == 0)
-    # no information at all: the belief stays at the filter's (uniform, stationary) prior
-    np.testing.assert_allclose(trace.probs, 1.0 / len(est.hypotheses), atol=1e-9)
+    # no information at all: the belief stays at the filter's prior, the terrain process's
+    # stationary law (not uniform: entering "new" is rarer than switching between known ones)
+    prior = stationary_distribution(est.filter_.transition_matrix)
+    assert prior[-1] < prior[0]
+    np.testing.assert_allclose(trace.probs, np.broadcast_to(prior, trace.probs.shape), atol=1e-9)
 
 
 @FUZZ

@@ -14,6 +14,7 @@ from terrainest.filters.hmm import (
     hmm_filter,
     hmm_smoother,
     p_stay,
+    stationary_distribution,
     sticky_transition_matrix,
 )
 
@@ -208,3 +209,27 @@ def test_sticky_transition_matrix_errors():
         p_stay(1.0, 2.0, method="geometric")
     with pytest.raises(ValueError, match="method"):
         p_stay(1.0, 0.5, method="linear")
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_stationary_distribution_is_where_predict_steps_converge(seed):
+    rng = np.random.default_rng(seed)
+    A = rng.dirichlet(np.ones(5), size=5)
+    pi = stationary_distribution(A)
+    assert np.all(pi >= 0) and pi.sum() == pytest.approx(1.0)
+    np.testing.assert_allclose(pi @ A, pi, atol=1e-12)
+    p = np.full(5, 0.2)
+    for _ in range(2000):
+        p = p @ A
+    np.testing.assert_allclose(pi, p, atol=1e-10)
+
+
+def test_stationary_distribution_of_sticky_matrices():
+    A = sticky_transition_matrix(4, p_stay=0.9, new_state=3)  # doubly stochastic: uniform
+    np.testing.assert_allclose(stationary_distribution(A), 0.25, atol=1e-12)
+    B = sticky_transition_matrix(4, p_stay=0.9, new_state=3, new_entry_weight=0.3)
+    pi = stationary_distribution(B)
+    np.testing.assert_allclose(pi @ B, pi, atol=1e-12)
+    assert pi[3] < pi[0] and pi[0] == pytest.approx(pi[1]) == pytest.approx(pi[2])
+    with pytest.raises(ValueError):
+        stationary_distribution(np.ones((2, 3)))

@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from terrainest.filters.hmm import hmm_filter, sticky_transition_matrix
+from terrainest.filters.hmm import hmm_filter, stationary_distribution, sticky_transition_matrix
 from terrainest.filters.terrain_filter import TerrainFilter, filter_update_benchmark
 
 
@@ -212,3 +212,20 @@ def test_batch_run_equals_streaming_updates():
     assert (f.n_steps, f.n_missing, f.n_rejected) == (g.n_steps, g.n_missing, g.n_rejected)
     assert f.marginal_loglik == pytest.approx(g.marginal_loglik, abs=1e-9)
     assert post.filtered_probs.shape == (49, 4)
+
+
+def test_stationary_initial_belief_is_kept_by_predict_steps_and_follows_added_classes():
+    f = TerrainFilter(["a", "b", "c"], p_stay=0.9, new_entry_weight=0.2, initial_probs="stationary")
+    pi = stationary_distribution(f.transition_matrix)
+    np.testing.assert_allclose(f.posterior, pi)
+    assert pi[-1] < pi[0]
+    for _ in range(50):
+        f.update(None)
+    np.testing.assert_allclose(f.posterior, pi, atol=1e-12)
+    f.add_class("d")
+    f.reset()
+    np.testing.assert_allclose(f.posterior, stationary_distribution(f.transition_matrix), atol=1e-12)
+    uniform = TerrainFilter(["a", "b"], p_stay=0.9, initial_probs="stationary")
+    np.testing.assert_allclose(uniform.posterior, 1.0 / 3.0)  # new_entry_weight 1: doubly stochastic
+    with pytest.raises(ValueError, match="stationary"):
+        TerrainFilter(["a", "b"], initial_probs="uniform")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -72,6 +74,17 @@ def test_run_tracks_switches_and_is_a_distribution(fitted):
     assert set(trace.sensor_probs) == {"s1", "s2"}
 
 
+def test_a_course_too_short_for_one_window_is_refused_and_the_belief_is_kept(fitted):
+    est = copy.deepcopy(fitted)
+    est.run(course_recordings([("a", 6.0)], 150))
+    before = est.filter_.posterior
+    assert before[0] > 0.9
+    short = {s: r.between(0.0, 0.5) for s, r in course_recordings([("b", 6.0)], 151).items()}
+    with pytest.raises(ValueError):
+        est.run(short)
+    np.testing.assert_array_equal(est.filter_.posterior, before)
+
+
 def test_never_seen_terrain_is_called_new(fitted):
     course = [("a", 10.0), ("d", 20.0)]
     trace = fitted.run(course_recordings(course, 200))
@@ -112,8 +125,6 @@ def _stream(est, recs, chunk=37):
 
 @pytest.mark.parametrize("look_memory, look_mix", [(0.0, None), (1.0, None), (0.0, 2.0)])
 def test_step_streaming_equals_run_without_observer(fitted, look_memory, look_mix):
-    import copy
-
     est = copy.deepcopy(fitted)
     est.observers_ = {}
     est.excisers_ = {}
@@ -192,8 +203,6 @@ def test_bad_input(fitted):
 def test_bumps_are_cut_out_before_measuring(fitted):
     """Injected bumps are cut (marked lost) in what the models see, and the belief with cutting
     beats the one without."""
-    import copy
-
     course = [("a", 15.0), ("b", 15.0), ("c", 15.0)]
     clean = course_recordings(course, 700)
     bumped = {s: inject_faults(r, bumps=1.0, bump_amplitude=10.0, random_state=i)
@@ -240,7 +249,7 @@ def test_look_memory_lets_the_sensor_that_sees_novelty_decide():
     s1 = synth(course_s1, 300)  # to s1 the new terrain e is a
     recs = {"s1": s1.replace(labels=np.where(s1.labels == "a", "e", s1.labels)),
             "s2": synth(course_s2, 301)}  # to s2 it is new, but close to b
-    recall = {memory: _new_recall(recs, look_memory=memory)[0] for memory in (0.0, 1.0)}
+    recall = {memory: _new_recall(recs, look_memory=memory, look_mix=None)[0] for memory in (0.0, 1.0)}
     assert recall[1.0] >= 0.95 and recall[1.0] >= recall[0.0] + 0.1  # here 1.0 vs 0.83
 
 
@@ -276,8 +285,6 @@ def test_new_entry_weight_reaches_the_filter():
 def test_novelty_is_withheld_only_when_the_pooled_observer_finds_a_disturbance(fitted):
     """A window the current terrain's observers call disturbed may be a new terrain's texture:
     its novelty evidence counts unless the pooled observer (the one of "new") flags it too."""
-    import copy
-
     est = copy.deepcopy(fitted)
     est.reset()
     row = np.array([[0.0, -1.0, -2.0, 2.5]])  # classes a, b, c, then "new"
