@@ -124,7 +124,8 @@ class TerrainFilter:
         elif self._stationary_initial:
             self._initial = stationary_distribution(A)
         elif isinstance(initial_probs, str):
-            raise ValueError(f"initial_probs must be probabilities or 'stationary', got {initial_probs!r}")
+            raise ValueError(f"initial_probs must be probabilities or 'stationary', "
+                             f"got {initial_probs!r}")
         else:
             self._initial = check_probabilities(initial_probs, H)
         self.reset()
