@@ -338,10 +338,12 @@ def test_look_mix_learns_a_new_terrain_that_looks_like_two_known_ones():
     labels = np.where(s1.t >= 10.0, "e", np.asarray(s1.labels))
     recs = {"s1": s1.replace(labels=labels), "s2": synth([("b", 10.0), ("e", 30.0)], 301)}
     recall = {}
-    for mix in (None, 2.0):
-        recall[mix], trace = _new_recall(recs, look_mix=mix)
+    for mix in (None, 2.0, "default"):
+        options = {} if mix == "default" else {"look_mix": mix}
+        recall[mix], trace = _new_recall(recs, **options)
         assert np.all(trace.map[(trace.truth == "b") & (trace.time_since_switch() >= 3.0)] == "b")
-    assert recall[2.0] >= 0.95 and recall[2.0] >= recall[None] + 0.05  # here 1.0 vs 0.91
+    assert recall[2.0] >= 0.95 and recall[2.0] >= recall[None] + 0.05  # here 1.0 vs 0.89
+    assert recall["default"] >= 0.95  # the default (look_mix=1) learns the mix too: 1.0
 
 
 @pytest.mark.parametrize("mix, memory", [(0.0, 0.0), (-1.0, 0.0), (True, 0.0), ("2", 0.0),
