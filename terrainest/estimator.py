@@ -160,7 +160,8 @@ class TerrainEstimator:
         94.9% (95.6 / 96.6 / 94.3%), on clean courses 97.4 / 97.2 / 98.0% (98.0 / 97.8 /
         98.0%). ``alpha`` and `new_entry_weight` were chosen on seeds 0 and 1 (alpha 0.5 to 4,
         weight 0.2 to 3: higher recall always came with more than 5% false "new" on seed 1);
-        seed 2 was held out.
+        seeds 2 and 3 were held out (seed 3: carpet with faults 81.3% (63.7%), clean 98.5%
+        (95.9%), fused with dropout and bumps 93.3% (92.1%)).
     random_state : int, Generator or None
 
     Attributes

@@ -224,8 +224,10 @@ def test_stationary_initial_belief_is_kept_by_predict_steps_and_follows_added_cl
     np.testing.assert_allclose(f.posterior, pi, atol=1e-12)
     f.add_class("d")
     f.reset()
-    np.testing.assert_allclose(f.posterior, stationary_distribution(f.transition_matrix), atol=1e-12)
+    np.testing.assert_allclose(f.posterior, stationary_distribution(f.transition_matrix),
+                               atol=1e-12)
     uniform = TerrainFilter(["a", "b"], p_stay=0.9, initial_probs="stationary")
-    np.testing.assert_allclose(uniform.posterior, 1.0 / 3.0)  # new_entry_weight 1: doubly stochastic
+    # new_entry_weight 1: doubly stochastic, so the stationary belief is uniform
+    np.testing.assert_allclose(uniform.posterior, 1.0 / 3.0)
     with pytest.raises(ValueError, match="stationary"):
         TerrainFilter(["a", "b"], initial_probs="uniform")

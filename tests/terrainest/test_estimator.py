@@ -249,7 +249,8 @@ def test_look_memory_lets_the_sensor_that_sees_novelty_decide():
     s1 = synth(course_s1, 300)  # to s1 the new terrain e is a
     recs = {"s1": s1.replace(labels=np.where(s1.labels == "a", "e", s1.labels)),
             "s2": synth(course_s2, 301)}  # to s2 it is new, but close to b
-    recall = {memory: _new_recall(recs, look_memory=memory, look_mix=None)[0] for memory in (0.0, 1.0)}
+    recall = {memory: _new_recall(recs, look_memory=memory, look_mix=None)[0]
+              for memory in (0.0, 1.0)}
     assert recall[1.0] >= 0.95 and recall[1.0] >= recall[0.0] + 0.1  # here 1.0 vs 0.83
 
 
