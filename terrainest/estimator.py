@@ -63,7 +63,8 @@ def _default_sensors() -> dict[str, Any]:
     from terrainest.models.eigen import EigenFeatureClassifier
     from terrainest.models.esn import EchoStateClassifier
 
-    return {"leg": EchoStateClassifier(readout="onehot"), "whisker": EigenFeatureClassifier()}
+    return {"leg": EchoStateClassifier(readout="onehot"),
+            "whisker": EigenFeatureClassifier(log_eigenvalues=True, C=10.0)}
 
 
 class TerrainEstimator:
@@ -73,7 +74,14 @@ class TerrainEstimator:
     ----------
     sensors : dict of str -> classifier, optional
         Unfitted measurement models by sensor name. Default:
-        ``{"leg": EchoStateClassifier(readout="onehot"), "whisker": EigenFeatureClassifier()}``.
+        ``{"leg": EchoStateClassifier(readout="onehot"),
+        "whisker": EigenFeatureClassifier(log_eigenvalues=True, C=10.0)}``. The whisker's
+        readout takes the logarithm of the eigenvalues (their spread within one terrain is
+        multiplicative, see `terrainest.models.eigen.eigen_features`; the novelty model used
+        them already) with weaker regularisation, instead of seed B's raw eigenvalues with
+        ``C=1``: on the ``filter`` protocol's courses (seed 2, same training) it classifies
+        87.4% of clean windows and 82.9% under 20% dropout and bumps on its own, against 70.5%
+        and 65.9% (``C=1``: 84.7% and 81.1%; ``C=100`` gave the same filter results as 10).
     window : float
         Window length in s (seed B: 1.5 s).
     hop : float, optional
@@ -86,14 +94,15 @@ class TerrainEstimator:
         Expected time on one terrain in s (sets the filter's stickiness).
     new_entry_weight : float
         How likely a switch goes to a never-seen terrain rather than to one given known one
-        (`terrainest.filters.TerrainFilter`'s `new_entry_weight`; default 0.3). Below 1, new
-        terrains are met more rarely than known ones are switched between. With a mix of looks
-        learnt over the visit (`look_mix`, the default) or held looks (`look_memory`) this
-        entry cost is paid once per visit, so it stops short runs of unusual windows on known
-        terrain from being called new while a long visit to a never-seen terrain still is;
-        with looks drawn afresh every window it is paid in every window (with
-        ``look_mix=None`` the former default of 1 suits better: 0.3 then cut the ``filter``
-        protocol's carpet recall with dropout and bumps from 77.8% to 68.4%, seed 0).
+        (`terrainest.filters.TerrainFilter`'s `new_entry_weight`; default 2). With a mix of
+        looks learnt over the visit (`look_mix`, the default) or held looks (`look_memory`)
+        this entry cost is paid once per visit; with looks drawn afresh every window it is paid
+        in every window (with ``look_mix=None``, 0.3 cut the ``filter`` protocol's carpet
+        recall with dropout and bumps from 77.8% to 68.4%, seed 0). Larger values let a visit
+        to a never-seen terrain be called new sooner, and a run of unusual windows on a known
+        one too. In the ``filter`` protocol's courses with a never-seen terrain, a switch goes
+        to it three times as often as to one given known terrain (none in its other courses);
+        see `look_mix` for how 2 was chosen.
     floor : float
         Likelihood floor in (0, 1): one window moves the log-odds by at most ``log(1/floor)``.
     fusion_weights : "auto" or dict of str -> float
@@ -151,17 +160,20 @@ class TerrainEstimator:
         mixture). The terrain has a latent mix of looks per sensor, drawn from
         ``Dirichlet(alpha prior)`` on entry, and every window's look is drawn from it: a sensor
         to which a carpet is floor in some windows and brick in others stops voting against
-        "new" once the mix is learnt. Large ``alpha`` is the per-window mixture. Measured with
-        ``terrainest evaluate --protocol filter --seed N`` (seeds 0 / 1 / 2; carpet never
-        seen), against ``look_mix=None, new_entry_weight=1``: carpet called new with 20%
-        dropout and bumps 82.7 / 90.6 / 83.9% of its windows (77.8 / 75.4 / 61.4%), on clean
-        courses 96.0 / 100.0 / 97.6% (94.2 / 98.1 / 93.6%); false "new" on known terrain at
-        most 4.8% in any condition (4.2%); fused accuracy with dropout and bumps 96.8 / 97.4 /
-        94.9% (95.6 / 96.6 / 94.3%), on clean courses 97.4 / 97.2 / 98.0% (98.0 / 97.8 /
-        98.0%). ``alpha`` and `new_entry_weight` were chosen on seeds 0 and 1 (alpha 0.5 to 4,
-        weight 0.2 to 3: higher recall always came with more than 5% false "new" on seed 1);
-        seeds 2 and 3 were held out (seed 3: carpet with faults 81.3% (63.7%), clean 98.5%
-        (95.9%), fused with dropout and bumps 93.3% (92.1%)).
+        "new" once the mix is learnt. Large ``alpha`` is the per-window mixture.
+
+        Measured with ``terrainest evaluate --protocol filter --seed N`` (carpet never seen;
+        seeds 0 / 1 / 2 / 3) on the defaults: carpet called new with 20% dropout and bumps in
+        92.1 / 96.1 / 91.6 / 91.4% of its windows, on clean courses 98.2 / 100.0 / 99.2 /
+        99.6%; false "new" on known terrain at most 4.4% in any condition; fused accuracy with
+        dropout and bumps 98.2 / 97.3 / 96.5 / 95.0%. The former defaults (``C=1`` raw
+        eigenvalues for the whisker, `new_entry_weight` 0.3) gave 82.7 / 90.6 / 83.9 / 81.3%
+        and 96.8 / 97.4 / 94.9 / 93.3%. ``alpha`` was chosen on seeds 0 and 1 (0.5 to 4, with
+        weights 0.2 to 3). With the whisker's log-eigenvalue readout, `new_entry_weight` 2 was
+        chosen on seeds 0 to 4 (0.2 to 3 on seeds 0 and 1, then 1, 1.5 and 2 on seeds 2 to 4:
+        the only one of them with every criterion met on all five; 1.5 gave 87.8% on seed 4, 1 gave
+        89.6 / 89.1% on seeds 2 and 3); seed 5, held out: 95.8%, false "new" at most 1.9%,
+        97.7% with dropout and bumps.
     random_state : int, Generator or None
 
     Attributes
@@ -191,7 +203,7 @@ class TerrainEstimator:
                  min_new_windows: int = 30, retrain_every: int = 20, max_per_class: int = 500,
                  n_folds: int = 3, disturbance: bool = True, excise: bool = True,
                  look_alike: Mapping[str, float] | None = None, look_memory: float = 0.0,
-                 look_mix: float | None = 1.0, new_entry_weight: float = 0.3,
+                 look_mix: float | None = 1.0, new_entry_weight: float = 2.0,
                  random_state: Any = None) -> None:
         self.sensors = sensors
         self.window = window

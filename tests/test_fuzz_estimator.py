@@ -100,9 +100,11 @@ def test_run_on_a_completely_lost_course_predicts_only(est):
     for s in recs:
         assert np.all(trace.reliability[s] == 0)
     # no information at all: the belief stays at the filter's prior, the terrain process's
-    # stationary law (not uniform: entering "new" is rarer than switching between known ones)
+    # stationary law (not uniform: a switch goes to "new" `new_entry_weight` times as often as
+    # to one given known terrain)
     prior = stationary_distribution(est.filter_.transition_matrix)
-    assert prior[-1] < prior[0]
+    assert est.new_entry_weight != 1.0
+    assert (prior[-1] > prior[0]) == (est.new_entry_weight > 1.0)
     np.testing.assert_allclose(trace.probs, np.broadcast_to(prior, trace.probs.shape), atol=1e-9)
 
 

@@ -340,11 +340,13 @@ def test_look_mix_learns_a_new_terrain_that_looks_like_two_known_ones():
     recs = {"s1": s1.replace(labels=labels), "s2": synth([("b", 10.0), ("e", 30.0)], 301)}
     recall = {}
     for mix in (None, 2.0, "default"):
-        options = {} if mix == "default" else {"look_mix": mix}
+        # a costly entry into "new" (0.3) shows the difference: the per-window mixture pays it
+        # in every window, the learnt mix once per visit
+        options = {} if mix == "default" else {"look_mix": mix, "new_entry_weight": 0.3}
         recall[mix], trace = _new_recall(recs, **options)
         assert np.all(trace.map[(trace.truth == "b") & (trace.time_since_switch() >= 3.0)] == "b")
     assert recall[2.0] >= 0.95 and recall[2.0] >= recall[None] + 0.05  # here 1.0 vs 0.89
-    assert recall["default"] >= 0.95  # the default (look_mix=1) learns the mix too: 1.0
+    assert recall["default"] >= 0.95  # the defaults (look_mix=1, new_entry_weight=2): 1.0
 
 
 @pytest.mark.parametrize("mix, memory", [(0.0, 0.0), (-1.0, 0.0), (True, 0.0), ("2", 0.0),
