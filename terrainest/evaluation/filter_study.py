@@ -11,9 +11,14 @@ over the known terrains, driven by both rigs (other seeds). Conditions:
   quarter of the time, clean and with both faults.
 
 Metrics per condition (steady state = windows at least ``settle`` s after a switch): per-window
-accuracy of each single-window classifier; filtered accuracy per sensor and fused; median
-switch latency; expected calibration error of the fused posterior; new-terrain recall and
-false-alarm rate.
+accuracy of each single-window classifier, over the windows it could classify
+(``<sensor>_window_accuracy``) and over every steady window on known terrain, the ones the fused
+filter is scored on, a window whose samples were lost counting as an error
+(``<sensor>_window_accuracy_all``; ``<sensor>_window_coverage`` is the share it could classify);
+the gain of the fused filter over the best of them (``gain_over_best_single_window`` and
+``gain_over_best_single_window_all``); filtered accuracy per sensor and fused; median switch
+latency; expected calibration error of the fused posterior; new-terrain recall and false-alarm
+rate.
 
 Rerun: ``terrainest evaluate --protocol filter --seed 0 --json`` (``--quick`` for a smaller
 version).
@@ -27,7 +32,7 @@ import numpy as np
 
 from terrainest._rng import as_generator
 
-__all__ = ["run", "score_trace"]
+__all__ = ["run", "score_trace", "window_hits"]
 
 
 def score_trace(trace: Any, known: Sequence[str], *, settle: float) -> dict[str, np.ndarray]:
@@ -39,6 +44,37 @@ def score_trace(trace: Any, known: Sequence[str], *, settle: float) -> dict[str,
     target = np.array([hyps.index("new") if nt else hyps.index(t) for t, nt in zip(trace.truth, novel_truth)])
     return {"steady": steady, "novel": novel_truth, "correct": trace.correct(known=known),
             "target": target, "called_new": np.array([m not in known for m in trace.map])}
+
+
+def window_hits(probs: np.ndarray, truth: np.ndarray, known: Sequence[str],
+                scored: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Whether a single-window classifier got each scored window right.
+
+    Parameters
+    ----------
+    probs : ndarray, shape (n, len(known))
+        The classifier's posterior over the known terrains per window; an all-NaN row is a
+        window it could not classify (its samples were lost).
+    truth : ndarray of str, shape (n,)
+    known : sequence of str
+    scored : ndarray of bool, shape (n,)
+        The windows to score (steady windows on known terrain).
+
+    Returns
+    -------
+    seen : ndarray of bool
+        Over the scored windows it could classify.
+    every : ndarray of bool, shape (scored.sum(),)
+        Over every scored window, a window it could not classify counting as an error.
+    """
+    probs = np.asarray(probs, dtype=float)
+    truth = np.asarray(truth)
+    scored = np.asarray(scored, dtype=bool)
+    ok = ~np.isnan(probs).all(axis=1) & scored
+    pred = np.asarray(known)[np.argmax(np.nan_to_num(probs[ok], nan=-1.0), axis=1)]
+    hit = np.zeros(truth.size, dtype=bool)
+    hit[ok] = pred == truth[ok]
+    return hit[ok], hit[scored]
 
 
 def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
@@ -77,7 +113,8 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
             courses[is_novel].append(simulate_course(c, random_state=int(rng.integers(2**31))))
     results: dict[str, Any] = {}
     for name, (drop, bump, is_novel) in conditions.items():
-        acc: dict[str, list] = {"fused": [], "leg": [], "whisker": [], "leg_window": [], "whisker_window": []}
+        acc: dict[str, list] = {"fused": [], "leg": [], "whisker": [], "leg_window": [],
+                                "whisker_window": [], "leg_window_all": [], "whisker_window_all": []}
         lat, probs, targets, new_rec, new_fa = [], [], [], [], []
         for j, recs in enumerate(courses[is_novel]):
             faulty = {}
@@ -99,9 +136,9 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
                     cols = [list(trace.hypotheses).index(k) for k in known]
                     for s in ("leg", "whisker"):
                         sp = trace.sensor_probs[s][:, cols]
-                        ok = ~np.isnan(sp).all(axis=1) & sc["steady"] & ~sc["novel"]
-                        pred = np.array(known)[np.argmax(np.nan_to_num(sp[ok], nan=-1), axis=1)]
-                        acc[f"{s}_window"].append(pred == trace.truth[ok])
+                        seen, every = window_hits(sp, trace.truth, known, sc["steady"] & ~sc["novel"])
+                        acc[f"{s}_window"].append(seen)
+                        acc[f"{s}_window_all"].append(every)
         cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in acc.items()}
         lat_arr = np.array(lat, dtype=float)
         res = {
@@ -116,8 +153,13 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
             "ece": float(expected_calibration_error(np.concatenate(probs), np.concatenate(targets))),
             "false_alarm_rate": float(np.concatenate(new_fa).mean()),
         }
-        res["best_single_window_accuracy"] = max(res["leg_window_accuracy"], res["whisker_window_accuracy"])
-        res["gain_over_best_single_window"] = res["fused_filtered_accuracy"] - res["best_single_window_accuracy"]
+        for s in ("leg", "whisker"):
+            res[f"{s}_window_accuracy_all"] = float(cat[f"{s}_window_all"].mean())
+            res[f"{s}_window_coverage"] = float(cat[f"{s}_window"].size / max(1, cat[f"{s}_window_all"].size))
+        for tail in ("", "_all"):
+            best = max(res[f"leg_window_accuracy{tail}"], res[f"whisker_window_accuracy{tail}"])
+            res[f"best_single_window_accuracy{tail}"] = best
+            res[f"gain_over_best_single_window{tail}"] = res["fused_filtered_accuracy"] - best
         if is_novel:
             res["new_terrain_recall"] = float(np.concatenate(new_rec).mean())
         results[name] = res

@@ -1,0 +1,24 @@
+"""The ``filter`` protocol's scoring of single-window classifiers (the protocol itself is run
+by ``terrainest evaluate --protocol filter``; minutes, so not in the tests)."""
+
+import numpy as np
+
+from terrainest.evaluation.filter_study import window_hits
+
+KNOWN = ["a", "b"]
+
+
+def test_a_lost_window_is_an_error_only_over_every_window():
+    probs = np.array([[0.9, 0.1], [np.nan, np.nan], [0.2, 0.8], [0.3, 0.7], [0.6, 0.4]])
+    truth = np.array(["a", "a", "b", "a", "b"])
+    scored = np.array([True, True, True, True, False])  # the last is not scored
+    seen, every = window_hits(probs, truth, KNOWN, scored)
+    np.testing.assert_array_equal(seen, [True, True, False])  # windows 0, 2, 3
+    np.testing.assert_array_equal(every, [True, False, True, False])  # windows 0 to 3
+    assert seen.mean() == 2 / 3 and every.mean() == 0.5
+
+
+def test_a_classifier_that_never_saw_a_window_scores_zero_over_every_window():
+    probs = np.full((3, 2), np.nan)
+    seen, every = window_hits(probs, np.array(["a", "b", "a"]), KNOWN, np.ones(3, dtype=bool))
+    assert seen.size == 0 and every.size == 3 and not every.any()
