@@ -79,9 +79,13 @@ class TerrainEstimator:
         readout takes the logarithm of the eigenvalues (their spread within one terrain is
         multiplicative, see `terrainest.models.eigen.eigen_features`; the novelty model used
         them already) with weaker regularisation, instead of seed B's raw eigenvalues with
-        ``C=1``: on the ``filter`` protocol's courses (seed 2, same training) it classifies
-        87.4% of clean windows and 82.9% under 20% dropout and bumps on its own, against 70.5%
-        and 65.9% (``C=1``: 84.7% and 81.1%; ``C=100`` gave the same filter results as 10).
+        ``C=1``. In ``terrainest evaluate --protocol filter`` (seeds 0 / 1 / 2 / 3) it
+        classifies 91.2 / 89.9 / 90.0 / 89.5% of clean windows on its own, against 73.8 / 78.3
+        / 72.7 / 76.3% with ``EigenFeatureClassifier()``, and 85.0 / 88.3 / 84.8 / 85.1% of
+        the windows it sees under 20% dropout and bumps, against 64.2 / 74.3 / 67.5 / 68.3%.
+        With log eigenvalues, ``C=1`` called 0.4-2.2 points fewer carpet windows new under
+        faults (seeds 0-3, `new_entry_weight` 0.3), and ``C=100`` did as well as 10 (seeds 0
+        and 1, weight 1).
     window : float
         Window length in s (seed B: 1.5 s).
     hop : float, optional
@@ -163,17 +167,19 @@ class TerrainEstimator:
         "new" once the mix is learnt. Large ``alpha`` is the per-window mixture.
 
         Measured with ``terrainest evaluate --protocol filter --seed N`` (carpet never seen;
-        seeds 0 / 1 / 2 / 3) on the defaults: carpet called new with 20% dropout and bumps in
-        92.1 / 96.1 / 91.6 / 91.4% of its windows, on clean courses 98.2 / 100.0 / 99.2 /
-        99.6%; false "new" on known terrain at most 4.4% in any condition; fused accuracy with
-        dropout and bumps 98.2 / 97.3 / 96.5 / 95.0%. The former defaults (``C=1`` raw
-        eigenvalues for the whisker, `new_entry_weight` 0.3) gave 82.7 / 90.6 / 83.9 / 81.3%
-        and 96.8 / 97.4 / 94.9 / 93.3%. ``alpha`` was chosen on seeds 0 and 1 (0.5 to 4, with
-        weights 0.2 to 3). With the whisker's log-eigenvalue readout, `new_entry_weight` 2 was
-        chosen on seeds 0 to 4 (0.2 to 3 on seeds 0 and 1, then 1, 1.5 and 2 on seeds 2 to 4:
-        the only one of them with every criterion met on all five; 1.5 gave 87.8% on seed 4, 1 gave
-        89.6 / 89.1% on seeds 2 and 3); seed 5, held out: 95.8%, false "new" at most 1.9%,
-        97.7% with dropout and bumps.
+        seeds 0 / 1 / 2 / 3 / 4 / 5) on the defaults: carpet called new with 20% dropout and
+        bumps in 92.1 / 96.1 / 91.6 / 91.4 / 90.1 / 95.8% of its windows, on clean courses in
+        98.2 / 100.0 / 99.2 / 99.6 / 100.0 / 99.6%; false "new" on known terrain at most 4.4%
+        in any condition; fused accuracy with dropout and bumps 98.2 / 97.3 / 96.5 / 94.95 /
+        96.2 / 97.7%. The former defaults (seed B's raw eigenvalues with ``C=1`` for the
+        whisker, `new_entry_weight` 0.3) gave 82.7 / 90.6 / 83.9 / 81.3% and 96.8 / 97.4 /
+        94.9 / 93.3% on seeds 0-3. ``alpha`` was chosen on seeds 0 and 1 (0.5 to 4, with
+        weights 0.2 to 3). With the log-eigenvalue whisker, `new_entry_weight` was chosen on
+        seeds 0 to 4: 0.2 to 3 on seeds 0 and 1, then 1, 1.5 and 2 on seeds 2 to 4. 2 is the
+        only one of them that called carpet new in at least 90% of its windows on all five (1.5:
+        87.8% on seed 4; 1: 89.6 / 89.1% on seeds 2 and 3); larger weights cost fused accuracy
+        on known terrain (seed 3 with dropout and bumps: 95.5% at 1.5, 94.95% at 2). Seed 5 was
+        held out.
     random_state : int, Generator or None
 
     Attributes
