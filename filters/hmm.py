@@ -310,10 +310,10 @@ def stationary_distribution(transition_matrix) -> np.ndarray:
     The belief that predict steps alone converge to: where the terrain process spends its time
     in the long run, which is the natural belief before any measurement. Uniform for a doubly
     stochastic matrix (`sticky_transition_matrix` with ``new_entry_weight = 1``); with a smaller
-    weight, "new" gets less. Solved as the least-squares solution of ``pi (A - I) = 0``,
-    ``sum(pi) = 1`` (for a chain with several closed classes, where it is not unique, one of
-    the stationary distributions). Validated against many predict steps from a uniform belief
-    (tests/filters/test_hmm.py).
+    weight, "new" gets less, with a larger one more. Solved as the least-squares solution of
+    ``pi (A - I) = 0``, ``sum(pi) = 1`` (for a chain with several closed classes, where it is
+    not unique, one of the stationary distributions). Validated against many predict steps
+    from a uniform belief (tests/filters/test_hmm.py).
 
     Parameters
     ----------
