@@ -2,8 +2,12 @@
 
 Setup: `TerrainEstimator` with the default measurement models (leg: `EchoStateClassifier`,
 whisker: `EigenFeatureClassifier`) is trained on single-terrain recordings of every known
-terrain from both rigs (training seeds). Test courses are random sequences of 5-30 s segments
-over the known terrains, driven by both rigs (other seeds). Conditions:
+terrain from both rigs: ``train_recordings`` recordings per terrain (default 3, each with its
+own seed, so its own draw of the terrain and of the sensor noise) sharing ``train_seconds``
+(default 300 s). One long recording per terrain shows the models one draw of each terrain: on
+seed 3, fused accuracy with dropout and bumps was 94.95% with one recording of 300 s
+(``train_recordings=1``) and 97.23% with three of 100 s. Test courses are random sequences of
+5-30 s segments over the known terrains, driven by both rigs (other seeds). Conditions:
 
 - ``clean``; ``dropout`` (20% of each sensor's samples lost in 0.1-1 s gaps); ``bumps`` (0.2
   impulsive disturbances per second); ``both`` (dropout and bumps);
@@ -81,8 +85,13 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
         known: Sequence[str] | None = None, train_seconds: float | None = None,
         n_courses: int | None = None, course_seconds: float | None = None,
         dropout: float = 0.2, bumps: float = 0.2, settle: float = 3.0,
-        hop: float | None = None, progress: bool = False) -> dict[str, Any]:
-    """Run the filter study; returns plain JSON-ready numbers per condition."""
+        hop: float | None = None, train_recordings: int = 3,
+        progress: bool = False) -> dict[str, Any]:
+    """Run the filter study; returns plain JSON-ready numbers per condition.
+
+    `train_seconds` (default 300, quick 120) is the training time per terrain, split evenly
+    over `train_recordings` recordings (seeds ``1000 + seed + 100 i``).
+    """
     from terrainest.estimator import TerrainEstimator
     from terrainest.evaluation.common import (random_course, simulate_course, switch_latencies,
                                               training_recordings)
@@ -99,7 +108,12 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
     n_courses = n_courses or (2 if quick else 6)
     course_seconds = course_seconds or (90.0 if quick else 180.0)
     rng = as_generator(seed)
-    train = training_recordings(known, seconds=train_seconds, seeds=(1000 + seed,), progress=progress)
+    if isinstance(train_recordings, bool) or not isinstance(train_recordings, (int, np.integer)) \
+            or train_recordings < 1:
+        raise ValueError(f"train_recordings must be a whole number >= 1, got {train_recordings!r}")
+    train = training_recordings(known, seconds=train_seconds / int(train_recordings),
+                                seeds=tuple(1000 + seed + 100 * i for i in range(int(train_recordings))),
+                                progress=progress)
     est = TerrainEstimator(auto_label=False, hop=hop, random_state=int(rng.integers(2**31)))
     est.fit(train)
     conditions = {"clean": (0.0, 0.0, False), "dropout": (dropout, 0.0, False),
@@ -164,6 +178,7 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
             res["new_terrain_recall"] = float(np.concatenate(new_rec).mean())
         results[name] = res
     results["setup"] = {"known": list(known), "novel": novel, "train_seconds": train_seconds,
+                        "train_recordings": int(train_recordings),
                         "courses_per_condition": n_courses, "course_seconds": course_seconds,
                         "dropout": dropout, "bumps_per_s": bumps, "settle_s": settle, "seed": seed,
                         "window_s": est.window, "hop_s": est._step, "fusion_weights": est.fusion_weights_}

@@ -2,8 +2,10 @@
 by ``terrainest evaluate --protocol filter``; minutes, so not in the tests)."""
 
 import numpy as np
+import pytest
 
-from terrainest.evaluation.filter_study import window_hits
+from terrainest.evaluation import common
+from terrainest.evaluation.filter_study import run, window_hits
 
 KNOWN = ["a", "b"]
 
@@ -22,3 +24,29 @@ def test_a_classifier_that_never_saw_a_window_scores_zero_over_every_window():
     probs = np.full((3, 2), np.nan)
     seen, every = window_hits(probs, np.array(["a", "b", "a"]), KNOWN, np.ones(3, dtype=bool))
     assert seen.size == 0 and every.size == 3 and not every.any()
+
+
+class _Trained(Exception):
+    pass
+
+
+def test_training_time_is_split_over_recordings_with_their_own_seeds(monkeypatch):
+    calls = []
+
+    def fake(terrains, *, seconds, seeds, **kw):
+        calls.append((tuple(terrains), seconds, seeds))
+        raise _Trained
+
+    monkeypatch.setattr(common, "training_recordings", fake)
+    with pytest.raises(_Trained):
+        run(seed=4, known=("floor", "sand"), novel="carpet", train_seconds=300.0)
+    with pytest.raises(_Trained):
+        run(seed=4, known=("floor", "sand"), novel="carpet", train_seconds=300.0, train_recordings=1)
+    assert calls == [(("floor", "sand"), 100.0, (1004, 1104, 1204)),
+                     (("floor", "sand"), 300.0, (1004,))]
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "3"])
+def test_train_recordings_must_be_a_whole_number_of_at_least_one(bad):
+    with pytest.raises(ValueError, match="train_recordings must be a whole number >= 1"):
+        run(seed=0, known=("floor", "sand"), novel="carpet", train_recordings=bad)
