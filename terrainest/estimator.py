@@ -79,10 +79,11 @@ class TerrainEstimator:
         readout takes the logarithm of the eigenvalues (their spread within one terrain is
         multiplicative, see `terrainest.models.eigen.eigen_features`; the novelty model used
         them already) with weaker regularisation, instead of seed B's raw eigenvalues with
-        ``C=1``. In ``terrainest evaluate --protocol filter`` (seeds 0 / 1 / 2 / 3) it
-        classifies 91.2 / 89.9 / 90.0 / 89.5% of clean windows on its own, against 73.8 / 78.3
-        / 72.7 / 76.3% with ``EigenFeatureClassifier()``, and 85.0 / 88.3 / 84.8 / 85.1% of
-        the windows it sees under 20% dropout and bumps, against 64.2 / 74.3 / 67.5 / 68.3%.
+        ``C=1``. In ``terrainest evaluate --protocol filter`` (seeds 0 / 1 / 2 / 3, one
+        training recording per terrain) it classifies 91.2 / 89.9 / 90.0 / 89.5% of clean
+        windows on its own, against 73.8 / 78.3 / 72.7 / 76.3% with
+        ``EigenFeatureClassifier()``, and 85.0 / 88.3 / 84.8 / 85.1% of the windows it sees
+        under 20% dropout and bumps, against 64.2 / 74.3 / 67.5 / 68.3%.
         With log eigenvalues, ``C=1`` called 0.4-2.2 points fewer carpet windows new under
         faults (seeds 0-3, `new_entry_weight` 0.3), and ``C=100`` did as well as 10 (seeds 0
         and 1, weight 1).
@@ -167,11 +168,14 @@ class TerrainEstimator:
         "new" once the mix is learnt. Large ``alpha`` is the per-window mixture.
 
         Measured with ``terrainest evaluate --protocol filter --seed N`` (carpet never seen;
-        seeds 0 / 1 / 2 / 3 / 4 / 5) on the defaults: carpet called new with 20% dropout and
-        bumps in 92.1 / 96.1 / 91.6 / 91.4 / 90.1 / 95.8% of its windows, on clean courses in
-        98.2 / 100.0 / 99.2 / 99.6 / 100.0 / 99.6%; false "new" on known terrain at most 4.4%
-        in any condition; fused accuracy with dropout and bumps 98.2 / 97.3 / 96.5 / 94.95 /
-        96.2 / 97.7%. The former defaults (seed B's raw eigenvalues with ``C=1`` for the
+        three training recordings of 100 s per terrain; seeds 0 / 1 / 2 / 3 / 4 / 5) on the
+        defaults: carpet called new with 20% dropout and bumps in 92.7 / 97.7 / 94.4 / 91.0 /
+        96.4 / 98.1% of its windows, on clean courses in 98.5 / 100.0 / 99.2 / 100.0 / 100.0 /
+        99.6%; false "new" on known terrain at most 3.4% in any condition; fused accuracy with
+        dropout and bumps 97.65 / 97.49 / 97.33 / 97.23 / 97.37 / 97.22%. The choices below
+        were made with one training recording of 300 s per terrain (``train_recordings=1``),
+        on which the defaults gave 92.1 / 96.1 / 91.6 / 91.4 / 90.1 / 95.8% and 98.2 / 97.3 /
+        96.5 / 94.95 / 96.2 / 97.7%, false "new" at most 4.4%. The former defaults (seed B's raw eigenvalues with ``C=1`` for the
         whisker, `new_entry_weight` 0.3) gave 82.7 / 90.6 / 83.9 / 81.3% and 96.8 / 97.4 /
         94.9 / 93.3% on seeds 0-3. ``alpha`` was chosen on seeds 0 and 1 (0.5 to 4, with
         weights 0.2 to 3). With the log-eigenvalue whisker, `new_entry_weight` was chosen on
