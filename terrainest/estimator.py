@@ -172,7 +172,10 @@ class TerrainEstimator:
         defaults: carpet called new with 20% dropout and bumps in 92.7 / 97.7 / 94.4 / 91.0 /
         96.4 / 98.1% of its windows, on clean courses in 98.5 / 100.0 / 99.2 / 100.0 / 100.0 /
         99.6%; false "new" on known terrain at most 3.4% in any condition; fused accuracy with
-        dropout and bumps 97.65 / 97.49 / 97.33 / 97.23 / 97.37 / 97.22%. The choices below
+        dropout and bumps 97.65 / 97.49 / 97.33 / 97.23 / 97.37 / 97.22%. On seeds 6 / 7 / 8 /
+        9, run after the choices: carpet with faults 92.7 / 91.6 / 92.4 / 92.6%, false "new" at
+        most 3.9 / 3.3 / 4.6 / 7.2% (seed 9: known windows of the courses with carpet, clean),
+        fused with faults 94.52 / 96.43 / 96.05 / 96.43%. The choices below
         were made with one training recording of 300 s per terrain (``train_recordings=1``),
         on which the defaults gave 92.1 / 96.1 / 91.6 / 91.4 / 90.1 / 95.8% and 98.2 / 97.3 /
         96.5 / 94.95 / 96.2 / 97.7%, false "new" at most 4.4%. The former defaults (seed B's raw eigenvalues with ``C=1`` for the
