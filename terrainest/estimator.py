@@ -175,18 +175,18 @@ class TerrainEstimator:
         dropout and bumps 97.65 / 97.49 / 97.33 / 97.23 / 97.37 / 97.22%. On seeds 6 / 7 / 8 /
         9, run after the choices: carpet with faults 92.7 / 91.6 / 92.4 / 92.6%, false "new" at
         most 3.9 / 3.3 / 4.6 / 7.2% (seed 9: known windows of the courses with carpet, clean),
-        fused with faults 94.52 / 96.43 / 96.05 / 96.43%. The choices below were made with
-        one training recording of 300 s per terrain (``train_recordings=1``), on which the
-        defaults gave 92.1 / 96.1 / 91.6 / 91.4 / 90.1 / 95.8% and 98.2 / 97.3 / 96.5 / 94.95
-        / 96.2 / 97.7%, false "new" at most 4.4%. The former defaults (seed B's raw
-        eigenvalues with ``C=1`` for the whisker, `new_entry_weight` 0.3) gave 82.7 / 90.6 / 83.9 / 81.3% and 96.8 / 97.4 /
-        94.9 / 93.3% on seeds 0-3. ``alpha`` was chosen on seeds 0 and 1 (0.5 to 4, with
-        weights 0.2 to 3). With the log-eigenvalue whisker, `new_entry_weight` was chosen on
-        seeds 0 to 4: 0.2 to 3 on seeds 0 and 1, then 1, 1.5 and 2 on seeds 2 to 4. 2 is the
-        only one of them that called carpet new in at least 90% of its windows on all five (1.5:
-        87.8% on seed 4; 1: 89.6 / 89.1% on seeds 2 and 3); larger weights cost fused accuracy
-        on known terrain (seed 3 with dropout and bumps: 95.5% at 1.5, 94.95% at 2). Seed 5 was
-        held out.
+        fused with faults 94.52 / 96.43 / 96.05 / 96.43%. The choices below were made with one
+        training recording of 300 s per terrain (``train_recordings=1``), on which the defaults
+        gave 92.1 / 96.1 / 91.6 / 91.4 / 90.1 / 95.8% and 98.2 / 97.3 / 96.5 / 94.95 / 96.2 /
+        97.7%, false "new" at most 4.4%. The former defaults (seed B's raw eigenvalues with
+        ``C=1`` for the whisker, `new_entry_weight` 0.3) gave 82.7 / 90.6 / 83.9 / 81.3% and
+        96.8 / 97.4 / 94.9 / 93.3% on seeds 0-3. ``alpha`` was chosen on seeds 0 and 1 (0.5 to
+        4, with weights 0.2 to 3). With the log-eigenvalue whisker, `new_entry_weight` was
+        chosen on seeds 0 to 4: 0.2 to 3 on seeds 0 and 1, then 1, 1.5 and 2 on seeds 2 to 4. 2
+        is the only one of them that called carpet new in at least 90% of its windows on all
+        five (1.5: 87.8% on seed 4; 1: 89.6 / 89.1% on seeds 2 and 3); larger weights cost fused
+        accuracy on known terrain (seed 3 with dropout and bumps: 95.5% at 1.5, 94.95% at 2).
+        Seed 5 was held out.
     random_state : int, Generator or None
 
     Attributes
