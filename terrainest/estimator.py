@@ -296,9 +296,10 @@ class TerrainEstimator:
             agree, which lets the fusion weights see the sensors' correlation. Give several
             recordings per terrain where you can (other runs, days, patches of ground): the
             models then learn how a terrain varies between recordings, not one draw of it. In
-            ``terrainest evaluate --protocol filter`` three recordings of 100 s per terrain
-            beat one of 300 s: on seed 3, fused accuracy with 20% dropout and bumps rose from
-            94.95% to 97.23%.
+            ``terrainest evaluate --protocol filter`` (seeds 0-7) three recordings of 100 s
+            per terrain instead of one of 300 s raised fused accuracy with 20% dropout and
+            bumps from 96.5% to 96.9% on average (seed 3: 94.95% to 97.23%; three seeds lost
+            0.2-0.6 points) and the worst false "new" from 4.4% to 3.9%.
         """
         self._check_params()
         specs = self._sensor_specs()

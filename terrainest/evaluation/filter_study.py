@@ -4,10 +4,11 @@ Setup: `TerrainEstimator` with the default measurement models (leg: `EchoStateCl
 whisker: `EigenFeatureClassifier`) is trained on single-terrain recordings of every known
 terrain from both rigs: ``train_recordings`` recordings per terrain (default 3, each with its
 own seed, so its own draw of the terrain and of the sensor noise) sharing ``train_seconds``
-(default 300 s). One long recording per terrain shows the models one draw of each terrain: on
-seed 3, fused accuracy with dropout and bumps was 94.95% with one recording of 300 s
-(``train_recordings=1``) and 97.23% with three of 100 s. Test courses are random sequences of
-5-30 s segments over the known terrains, driven by both rigs (other seeds). Conditions:
+(default 300 s). One long recording per terrain (``train_recordings=1``) shows the models one
+draw of each terrain: over seeds 0-7, fused accuracy with dropout and bumps averaged 96.5% with
+one recording of 300 s and 96.9% with three of 100 s (seed 3: 94.95% and 97.23%). Test courses
+are random sequences of 5-30 s segments over the known terrains, driven by both rigs (other
+seeds). Conditions:
 
 - ``clean``; ``dropout`` (20% of each sensor's samples lost in 0.1-1 s gaps); ``bumps`` (0.2
   impulsive disturbances per second); ``both`` (dropout and bumps);
@@ -104,15 +105,16 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
     known = tuple(known)
     if novel in known:
         raise ValueError(f"the never-seen terrain {novel!r} must not be among the known terrains")
+    if isinstance(train_recordings, bool) or not isinstance(train_recordings, (int, np.integer)) \
+            or train_recordings < 1:
+        raise ValueError(f"train_recordings must be a whole number >= 1, got {train_recordings!r}")
+    n_recordings = int(train_recordings)
     train_seconds = train_seconds or (120.0 if quick else 300.0)
     n_courses = n_courses or (2 if quick else 6)
     course_seconds = course_seconds or (90.0 if quick else 180.0)
     rng = as_generator(seed)
-    if isinstance(train_recordings, bool) or not isinstance(train_recordings, (int, np.integer)) \
-            or train_recordings < 1:
-        raise ValueError(f"train_recordings must be a whole number >= 1, got {train_recordings!r}")
-    train = training_recordings(known, seconds=train_seconds / int(train_recordings),
-                                seeds=tuple(1000 + seed + 100 * i for i in range(int(train_recordings))),
+    train = training_recordings(known, seconds=train_seconds / n_recordings,
+                                seeds=tuple(1000 + seed + 100 * i for i in range(n_recordings)),
                                 progress=progress)
     est = TerrainEstimator(auto_label=False, hop=hop, random_state=int(rng.integers(2**31)))
     est.fit(train)
@@ -178,7 +180,7 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
             res["new_terrain_recall"] = float(np.concatenate(new_rec).mean())
         results[name] = res
     results["setup"] = {"known": list(known), "novel": novel, "train_seconds": train_seconds,
-                        "train_recordings": int(train_recordings),
+                        "train_recordings": n_recordings,
                         "courses_per_condition": n_courses, "course_seconds": course_seconds,
                         "dropout": dropout, "bumps_per_s": bumps, "settle_s": settle, "seed": seed,
                         "window_s": est.window, "hop_s": est._step, "fusion_weights": est.fusion_weights_}

@@ -1,5 +1,6 @@
-"""The ``filter`` protocol's scoring of single-window classifiers (the protocol itself is run
-by ``terrainest evaluate --protocol filter``; minutes, so not in the tests)."""
+"""The ``filter`` protocol's scoring of single-window classifiers and its training setup (the
+protocol itself is run by ``terrainest evaluate --protocol filter``; minutes, so not in the
+tests)."""
 
 import numpy as np
 import pytest
