@@ -298,6 +298,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         raise ValueError("--protocol model needs --model FILE (from `terrainest train`) and --data DIR")
     if args.quick:
         kwargs["quick"] = True
+    if args.train_seconds is not None:
+        kwargs["train_seconds"] = args.train_seconds
+    if args.train_recordings is not None:
+        kwargs["train_recordings"] = args.train_recordings
     import inspect
 
     accepted = inspect.signature(module.run).parameters
@@ -306,7 +310,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             if key == "quick":
                 kwargs.pop(key)
             else:
-                raise ValueError(f"protocol {args.protocol!r} does not take --{key}")
+                raise ValueError(f"protocol {args.protocol!r} does not take --{key.replace('_', '-')}")
     if "progress" in accepted:
         kwargs["progress"] = not args.json
     result = module.run(**kwargs)
@@ -483,6 +487,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", help="a model file from `terrainest train` (--protocol model)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quick", action="store_true", help="a smaller, faster version")
+    p.add_argument("--train-seconds", type=float, default=None,
+                   help="training seconds per terrain (protocols filter, faults, seed-a)")
+    p.add_argument("--train-recordings", type=int, default=None,
+                   help="recordings the training seconds are split over, each its own draw of "
+                        "the terrain (protocol filter; default 3)")
     p.add_argument("--out", help="also write the JSON result to this file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_evaluate)

@@ -109,7 +109,12 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
             or train_recordings < 1:
         raise ValueError(f"train_recordings must be a whole number >= 1, got {train_recordings!r}")
     n_recordings = int(train_recordings)
-    train_seconds = train_seconds or (120.0 if quick else 300.0)
+    if train_seconds is not None and (isinstance(train_seconds, bool)
+                                      or not isinstance(train_seconds, (int, float, np.number))
+                                      or not (np.isfinite(train_seconds) and train_seconds > 0)):
+        raise ValueError(f"train_seconds must be a positive number of seconds per terrain (or None "
+                         f"for the default), got {train_seconds!r}")
+    train_seconds = float(train_seconds or (120.0 if quick else 300.0))
     n_courses = n_courses or (2 if quick else 6)
     course_seconds = course_seconds or (90.0 if quick else 180.0)
     rng = as_generator(seed)

@@ -51,3 +51,30 @@ def test_training_time_is_split_over_recordings_with_their_own_seeds(monkeypatch
 def test_train_recordings_must_be_a_whole_number_of_at_least_one(bad):
     with pytest.raises(ValueError, match="train_recordings must be a whole number >= 1"):
         run(seed=0, known=("floor", "sand"), novel="carpet", train_recordings=bad)
+
+
+@pytest.mark.parametrize("bad", [0, -30.0, float("nan"), float("inf"), True, "300"])
+def test_train_seconds_must_be_a_positive_number(bad):
+    with pytest.raises(ValueError, match="train_seconds must be a positive number"):
+        run(seed=0, known=("floor", "sand"), novel="carpet", train_seconds=bad)
+
+
+def test_the_command_line_passes_the_training_setup_to_the_protocol(monkeypatch, capsys):
+    from terrainest.cli import main
+
+    calls = []
+
+    def fake(terrains, *, seconds, seeds, **kw):
+        calls.append((seconds, seeds))
+        raise _Trained
+
+    monkeypatch.setattr(common, "training_recordings", fake)
+    with pytest.raises(_Trained):
+        main(["evaluate", "--protocol", "filter", "--seed", "2", "--train-seconds", "120",
+              "--train-recordings", "4"])
+    assert calls == [(30.0, (1002, 1102, 1202, 1302))]
+    # a protocol without the option says so, naming the option as typed
+    assert main(["evaluate", "--protocol", "faults", "--train-recordings", "2"]) == 2
+    assert "does not take --train-recordings" in capsys.readouterr().err
+    assert main(["evaluate", "--protocol", "filter", "--train-recordings", "0"]) == 2
+    assert "train_recordings must be a whole number >= 1" in capsys.readouterr().err
