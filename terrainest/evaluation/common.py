@@ -10,9 +10,21 @@ from terrainest._rng import as_generator
 from terrainest.recording import Recording
 
 __all__ = ["training_recordings", "random_course", "simulate_course", "switch_latencies",
-           "RIG_OF_SENSOR"]
+           "check_train_seconds", "RIG_OF_SENSOR"]
 
 RIG_OF_SENSOR = {"leg": "leg", "whisker": "whisker"}
+
+
+def check_train_seconds(value: Any) -> float | None:
+    """`value` as a float, or None (the protocol's default); a clear error unless it is a
+    positive, finite number of seconds."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) \
+            or not (np.isfinite(value) and value > 0):
+        raise ValueError(f"train_seconds must be a positive number of seconds per terrain (or None "
+                         f"for the default), got {value!r}")
+    return float(value)
 
 
 def training_recordings(terrains: Sequence[str], *, seconds: float, seeds: Sequence[int],

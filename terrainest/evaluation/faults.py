@@ -104,7 +104,8 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
         ``clean`` (level-0 accuracies), ``windows_scored`` and ``setup``.
     """
     from terrainest.estimator import TerrainEstimator
-    from terrainest.evaluation.common import random_course, simulate_course, training_recordings
+    from terrainest.evaluation.common import (check_train_seconds, random_course, simulate_course,
+                                              training_recordings)
     from terrainest.physics.sensors import inject_faults
     from terrainest.physics.terrain import TERRAINS
 
@@ -118,7 +119,7 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
     if unknown:
         raise ValueError(f"unknown fault kinds {sorted(unknown)}; choose from {sorted(FAULT_LEVELS)}")
     grid = {k: tuple(sorted({0.0, *(float(v) for v in vals)})) for k, vals in grid.items()}
-    train_seconds = float(train_seconds or (120.0 if quick else 300.0))
+    train_seconds = check_train_seconds(train_seconds) or (120.0 if quick else 300.0)
     n_courses = int(n_courses or (3 if quick else 6))
     course_seconds = float(course_seconds or (90.0 if quick else 180.0))
     rng = as_generator(seed)

@@ -94,8 +94,8 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
     over `train_recordings` recordings (seeds ``1000 + seed + 100 i``).
     """
     from terrainest.estimator import TerrainEstimator
-    from terrainest.evaluation.common import (random_course, simulate_course, switch_latencies,
-                                              training_recordings)
+    from terrainest.evaluation.common import (check_train_seconds, random_course, simulate_course,
+                                              switch_latencies, training_recordings)
     from terrainest.filters.consistency import expected_calibration_error
     from terrainest.physics.sensors import inject_faults
     from terrainest.physics.terrain import TERRAINS
@@ -109,12 +109,7 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
             or train_recordings < 1:
         raise ValueError(f"train_recordings must be a whole number >= 1, got {train_recordings!r}")
     n_recordings = int(train_recordings)
-    if train_seconds is not None and (isinstance(train_seconds, bool)
-                                      or not isinstance(train_seconds, (int, float, np.number))
-                                      or not (np.isfinite(train_seconds) and train_seconds > 0)):
-        raise ValueError(f"train_seconds must be a positive number of seconds per terrain (or None "
-                         f"for the default), got {train_seconds!r}")
-    train_seconds = float(train_seconds or (120.0 if quick else 300.0))
+    train_seconds = check_train_seconds(train_seconds) or (120.0 if quick else 300.0)
     n_courses = n_courses or (2 if quick else 6)
     course_seconds = course_seconds or (90.0 if quick else 180.0)
     rng = as_generator(seed)

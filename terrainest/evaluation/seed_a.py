@@ -132,9 +132,9 @@ def run(*, seed: int = 0, quick: bool = False, train_seconds: float | None = Non
         test_seconds: float | None = None, window_s: float = 3.0, dropout: float = 0.1,
         progress: bool = False) -> dict[str, Any]:
     """Seed A's comparison on simulated data (training and test seeds differ)."""
-    from terrainest.evaluation.common import training_recordings
+    from terrainest.evaluation.common import check_train_seconds, training_recordings
 
-    train_seconds = train_seconds or (60.0 if quick else 240.0)
+    train_seconds = check_train_seconds(train_seconds) or (60.0 if quick else 240.0)
     test_seconds = test_seconds or (30.0 if quick else 100.0)
     train = training_recordings(TABLE2_ORDER, seconds=train_seconds, seeds=(2000 + seed,),
                                 sensors=("leg",), progress=progress)["leg"]

@@ -1,4 +1,5 @@
-"""The ``filter`` protocol's scoring of single-window classifiers and its training setup (the
+"""The ``filter`` protocol's scoring of single-window classifiers and its training setup, and the
+training arguments of the simulated protocols and the command line (the
 protocol itself is run by ``terrainest evaluate --protocol filter``; minutes, so not in the
 tests)."""
 
@@ -78,3 +79,17 @@ def test_the_command_line_passes_the_training_setup_to_the_protocol(monkeypatch,
     assert "does not take --train-recordings" in capsys.readouterr().err
     assert main(["evaluate", "--protocol", "filter", "--train-recordings", "0"]) == 2
     assert "train_recordings must be a whole number >= 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("module", ["faults", "seed_a"])
+def test_the_other_protocols_check_train_seconds_before_simulating(module, monkeypatch):
+    import importlib
+
+    def fake(*a, **kw):
+        raise AssertionError("simulated before checking its arguments")
+
+    monkeypatch.setattr(common, "training_recordings", fake)
+    proto = importlib.import_module(f"terrainest.evaluation.{module}")
+    for bad in (0, -5.0, float("nan")):
+        with pytest.raises(ValueError, match="train_seconds must be a positive number"):
+            proto.run(seed=0, train_seconds=bad)
