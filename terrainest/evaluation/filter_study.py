@@ -10,8 +10,8 @@ one recording of 300 s and 96.9% with three of 100 s (seed 3: 94.95% and 97.23%)
 0-9, six recordings of 100 s (600 s per terrain) lowered the worst false "new" on known terrain
 from 7.2% (seed 9) to 4.9% (seed 6) but not the error: fused accuracy with dropout and bumps
 averaged 96.84% against 96.77%, and seed 6 fell from 94.52% to 93.39%; six recordings of 50 s
-averaged 96.57%. Test courses are random sequences of 5-30 s segments over the known terrains, driven by both rigs (other
-seeds). Conditions:
+averaged 96.57%. Test courses are random sequences of 5-30 s segments over the known terrains,
+driven by both rigs (other seeds). Conditions:
 
 - ``clean``; ``dropout`` (20% of each sensor's samples lost in 0.1-1 s gaps); ``bumps`` (0.2
   impulsive disturbances per second); ``both`` (dropout and bumps);
