@@ -8,8 +8,8 @@ own seed, so its own draw of the terrain and of the sensor noise) sharing ``trai
 draw of each terrain: over seeds 0-7, fused accuracy with dropout and bumps averaged 96.5% with
 one recording of 300 s and 96.9% with three of 100 s (seed 3: 94.95% and 97.23%). Over seeds
 0-9, six recordings of 100 s (600 s per terrain) lowered the worst false "new" on known terrain
-from 7.2% (seed 9) to 4.9% (seed 6) but not the error: fused accuracy with dropout and bumps
-averaged 96.84% against 96.77%, and seed 6 fell from 94.52% to 93.39%; six recordings of 50 s
+from 7.2% (seed 9) to 5.0% (seed 6) but not the error: fused accuracy with dropout and bumps
+averaged 96.83% against 96.77%, and seed 6 fell from 94.52% to 93.31%; six recordings of 50 s
 averaged 96.57%. Test courses are random sequences of 5-30 s segments over the known terrains,
 driven by both rigs (other seeds). Conditions:
 
