@@ -1,7 +1,6 @@
 """The ``filter`` protocol's scoring of single-window classifiers and its training setup, and the
-training arguments of the simulated protocols and the command line (the
-protocol itself is run by ``terrainest evaluate --protocol filter``; minutes, so not in the
-tests)."""
+training arguments of the simulated protocols and of the command line (the protocol itself is run
+by ``terrainest evaluate --protocol filter``; minutes, so not in the tests)."""
 
 import numpy as np
 import pytest
