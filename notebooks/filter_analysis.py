@@ -31,10 +31,11 @@ from terrainest.evaluation.common import random_course, simulate_course, trainin
 from terrainest.physics import TERRAINS, inject_faults
 
 MODE = os.environ.get("TERRAINEST_NOTEBOOK_MODE", "full")  # "full", "quick" or "test"
-SIZES = {"test": dict(train=20.0, course=40.0, levels=(0.0, 0.3), splits=1, runs=3),
-         "quick": dict(train=90.0, course=150.0, levels=(0.0, 0.1, 0.2, 0.3, 0.5), splits=3, runs=None),
-         "full": dict(train=300.0, course=300.0, levels=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5), splits=10,
-                      runs=None)}[MODE]
+SIZES = {"test": dict(train=20.0, recordings=1, course=40.0, levels=(0.0, 0.3), splits=1, runs=3),
+         "quick": dict(train=90.0, recordings=3, course=150.0, levels=(0.0, 0.1, 0.2, 0.3, 0.5),
+                       splits=3, runs=None),
+         "full": dict(train=600.0, recordings=6, course=300.0, levels=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
+                      splits=10, runs=None)}[MODE]
 SEED = 0
 NOVEL = "carpet"
 known = [t for t in TERRAINS if t != NOVEL]
@@ -42,9 +43,15 @@ print(MODE, SIZES)
 
 # %% [markdown]
 # ## Training on single-terrain recordings of both rigs
+#
+# Several recordings per terrain, each its own draw of the terrain and of the sensor noise (as
+# in `terrainest evaluate --protocol filter`: six of 100 s), so that the models learn how a
+# terrain varies between recordings.
 
 # %%
-train = training_recordings(known, seconds=SIZES["train"], seeds=(SEED,))
+n_rec = SIZES["recordings"]
+train = training_recordings(known, seconds=SIZES["train"] / n_rec,
+                            seeds=tuple(SEED + 100 * i for i in range(n_rec)))
 est = TerrainEstimator(auto_label=False, random_state=SEED).fit(train)
 print("fusion weights:", est.fusion_weights_)
 

@@ -59,6 +59,11 @@ NOVELTY_MIN_RELIABILITY = 0.95  # windows more disturbed than this give no novel
 _PROPERTY_FLOOR_STD = np.array([0.1, 0.05, 0.0002])
 
 
+#: Look-alike probabilities of the default sensors not named in `TerrainEstimator`'s
+#: ``look_alike`` (see there); the others get `terrainest.measurement.FeatureNovelty`'s 0.5.
+DEFAULT_LOOK_ALIKE: dict[str, float] = {"leg": 0.9}
+
+
 def _default_sensors() -> dict[str, Any]:
     from terrainest.models.eigen import EigenFeatureClassifier
     from terrainest.models.esn import EchoStateClassifier
@@ -99,15 +104,24 @@ class TerrainEstimator:
         Expected time on one terrain in s (sets the filter's stickiness).
     new_entry_weight : float
         How likely a switch goes to a never-seen terrain rather than to one given known one
-        (`terrainest.filters.TerrainFilter`'s `new_entry_weight`; default 2). With a mix of
+        (`terrainest.filters.TerrainFilter`'s `new_entry_weight`; default 1). With a mix of
         looks learnt over the visit (`look_mix`, the default) or held looks (`look_memory`)
         this entry cost is paid once per visit; with looks drawn afresh every window it is paid
         in every window (with ``look_mix=None``, 0.3 cut the ``filter`` protocol's carpet
         recall with dropout and bumps from 77.8% to 68.4%, seed 0). Larger values let a visit
         to a never-seen terrain be called new sooner, and a run of unusual windows on a known
-        one too. In the ``filter`` protocol's courses with a never-seen terrain, a switch goes
-        to it three times as often as to one given known terrain (none in its other courses);
-        see `look_mix` for how 2 was chosen.
+        one too (most of the errors on known terrain: "new" on a grass whose draw neither
+        sensor's training saw, or for a few windows after a switch). In the ``filter``
+        protocol's courses with a never-seen terrain, a switch goes to it three times as often
+        as to one given known terrain (none in its other courses). Chosen on seeds 0-9 of that
+        protocol with six training recordings of 100 s per terrain and the leg's look-alike
+        0.9, replaying its courses with each weight (the replay reproduces ``terrainest
+        evaluate --protocol filter --seed 9``): weights 0.7 / 1 / 1.5 / 2 gave, with dropout
+        and bumps, carpet called new in at least 90.6 / 91.4 / 91.8 / 92.1% of its windows,
+        fused accuracy 97.67 / 97.51 / 97.26 / 97.10% on average and 95.81 / 95.24 / 94.44 /
+        94.19% on the worst seed, and false "new" on known terrain at most 3.3 / 3.8 / 3.9 /
+        4.1%. 1 keeps a point of margin on the carpet; 0.5 called 87.6% of it new (seed 3,
+        three recordings).
     floor : float
         Likelihood floor in (0, 1): one window moves the log-odds by at most ``log(1/floor)``.
     fusion_weights : "auto" or dict of str -> float
@@ -136,11 +150,18 @@ class TerrainEstimator:
         one (tempered by its valid fraction) instead of a corrupted one.
     look_alike : dict of str -> float, optional
         Per sensor, the probability that a never-seen terrain looks known to it
-        (`terrainest.measurement.FeatureNovelty`; default 0.5). Smaller is bolder: 0.3 for the
-        whisker raised the ``filter`` protocol's new-terrain recall from 82% to 90% (seed 0,
+        (`terrainest.measurement.FeatureNovelty`). Default: `DEFAULT_LOOK_ALIKE` for the
+        default sensors (the leg: 0.9), 0.5 for every other sensor. Smaller is bolder: 0.3 for
+        the whisker raised the ``filter`` protocol's new-terrain recall from 82% to 90% (seed 0,
         measured before the running median was strided) but, with little training data, lets a
         poorly generalising sensor call known terrain new (the 30 s training of
-        tests/terrainest/test_faults_protocol.py: fused 55% against 81%).
+        tests/terrainest/test_faults_protocol.py: fused 55% against 81%). The leg's 0.9: its
+        novelty evidence (spectral features of the foot force) does not tell the ``filter``
+        protocol's never-seen carpet from known terrain (area under the ROC curve 0.45-0.49 on
+        seeds 0-9, the whisker's 0.98), so at 0.5 it voted against "new" on the carpet. Over
+        seeds 0-9 of that protocol (three recordings of 100 s per terrain, `new_entry_weight`
+        2) 0.9 raised the worst share of carpet windows called new with dropout and bumps from
+        91.0% to 92.7% and the mean fused accuracy with faults from 96.77% to 96.88%.
     look_memory : float
         Probability in [0, 1] that a never-seen terrain's look is kept from one window to the
         next (`terrainest.filters.looks`): under "new", each sensor's look (like which known
@@ -167,26 +188,18 @@ class TerrainEstimator:
         to which a carpet is floor in some windows and brick in others stops voting against
         "new" once the mix is learnt. Large ``alpha`` is the per-window mixture.
 
-        Measured with ``terrainest evaluate --protocol filter --seed N`` (carpet never seen;
-        three training recordings of 100 s per terrain; seeds 0 / 1 / 2 / 3 / 4 / 5) on the
-        defaults: carpet called new with 20% dropout and bumps in 92.7 / 97.7 / 94.4 / 91.0 /
-        96.4 / 98.1% of its windows, on clean courses in 98.5 / 100.0 / 99.2 / 100.0 / 100.0 /
-        99.6%; false "new" on known terrain at most 3.4% in any condition; fused accuracy with
-        dropout and bumps 97.65 / 97.49 / 97.33 / 97.23 / 97.37 / 97.22%. On seeds 6 / 7 / 8 /
-        9, run after the choices: carpet with faults 92.7 / 91.6 / 92.4 / 92.6%, false "new" at
-        most 3.9 / 3.3 / 4.6 / 7.2% (seed 9: known windows of the courses with carpet, clean),
-        fused with faults 94.52 / 96.43 / 96.05 / 96.43%. The choices below were made with one
-        training recording of 300 s per terrain (``train_recordings=1``), on which the defaults
-        gave 92.1 / 96.1 / 91.6 / 91.4 / 90.1 / 95.8% and 98.2 / 97.3 / 96.5 / 94.95 / 96.2 /
-        97.7%, false "new" at most 4.4%. The former defaults (seed B's raw eigenvalues with
-        ``C=1`` for the whisker, `new_entry_weight` 0.3) gave 82.7 / 90.6 / 83.9 / 81.3% and
-        96.8 / 97.4 / 94.9 / 93.3% on seeds 0-3. ``alpha`` was chosen on seeds 0 and 1 (0.5 to
-        4, with weights 0.2 to 3). With the log-eigenvalue whisker, `new_entry_weight` was
-        chosen on seeds 0 to 4: 0.2 to 3 on seeds 0 and 1, then 1, 1.5 and 2 on seeds 2 to 4. 2
-        is the only one of them that called carpet new in at least 90% of its windows on all
-        five (1.5: 87.8% on seed 4; 1: 89.6 / 89.1% on seeds 2 and 3); larger weights cost fused
-        accuracy on known terrain (seed 3 with dropout and bumps: 95.5% at 1.5, 94.95% at 2).
-        Seed 5 was held out.
+        Measured with ``terrainest evaluate --protocol filter --seed N`` on the defaults (carpet
+        never seen; six training recordings of 100 s per terrain, the protocol's default). On
+        seeds 0-9, on which `new_entry_weight` and the leg's look-alike were chosen: carpet
+        called new with 20% dropout and bumps in 91.4-97.7% of its windows, on clean courses
+        in 98.8-100%; false "new" on known terrain at most 3.8% in any condition; fused
+        accuracy with dropout and bumps 95.24-98.22%. On seeds 10-17, run after the choices:
+        carpet called new with faults in 90.9-93.9%, clean 98.1-100%; false "new" at most 4.5%;
+        fused with faults 95.45-98.00%. ``alpha`` was chosen on seeds 0 and 1 (0.5 to 4, with
+        `new_entry_weight` 0.2 to 3) with one training recording of 300 s per terrain; the
+        defaults before it (seed B's raw eigenvalues with ``C=1`` for the whisker,
+        `new_entry_weight` 0.3) called 82.7 / 90.6 / 83.9 / 81.3% of the carpet new with faults
+        on seeds 0-3.
     random_state : int, Generator or None
 
     Attributes
@@ -216,7 +229,7 @@ class TerrainEstimator:
                  min_new_windows: int = 30, retrain_every: int = 20, max_per_class: int = 500,
                  n_folds: int = 3, disturbance: bool = True, excise: bool = True,
                  look_alike: Mapping[str, float] | None = None, look_memory: float = 0.0,
-                 look_mix: float | None = 1.0, new_entry_weight: float = 2.0,
+                 look_mix: float | None = 1.0, new_entry_weight: float = 1.0,
                  random_state: Any = None) -> None:
         self.sensors = sensors
         self.window = window
@@ -299,7 +312,9 @@ class TerrainEstimator:
             ``terrainest evaluate --protocol filter`` (seeds 0-7) three recordings of 100 s
             per terrain instead of one of 300 s raised fused accuracy with 20% dropout and
             bumps from 96.5% to 96.9% on average (seed 3: 94.95% to 97.23%; three seeds lost
-            0.2-0.6 points) and the worst false "new" from 4.4% to 3.9%.
+            0.2-0.6 points) and the worst false "new" from 4.4% to 3.9%; with the defaults
+            of now, over seeds 0-9, six of 100 s instead of three lowered the worst false
+            "new" from 6.2% to 3.8% (fused accuracy with faults 97.51% against 97.33%).
         """
         self._check_params()
         specs = self._sensor_specs()
@@ -442,10 +457,18 @@ class TerrainEstimator:
         keep = np.concatenate(keep)
         return X[keep], y[keep]
 
+    def _look_alike_of(self, sensor: str) -> float | None:
+        """The look-alike probability `sensor`'s novelty model gets: `look_alike`'s, else
+        `DEFAULT_LOOK_ALIKE`'s for a default sensor, else None (`FeatureNovelty`'s)."""
+        rho = (self.look_alike or {}).get(sensor)
+        if rho is None and self.sensors is None:
+            rho = DEFAULT_LOOK_ALIKE.get(sensor)
+        return rho
+
     def _fit_model(self, sensor: str, X: np.ndarray, y: np.ndarray) -> SensorModel:
         specs = self._sensor_specs()
-        rho = None if self.look_alike is None else self.look_alike.get(sensor)
-        model = SensorModel(specs[sensor], novelty=self.new_terrain, look_alike=rho,
+        model = SensorModel(specs[sensor], novelty=self.new_terrain,
+                            look_alike=self._look_alike_of(sensor),
                             random_state=int(self._rng.integers(2**31)))
         return model.fit(X, y)
 

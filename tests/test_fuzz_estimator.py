@@ -48,7 +48,10 @@ def est():
     train = {s: [synthetic(s, [name] * 30, seed=10 * j + i) for j, name in enumerate(TERRAINS)]
              for i, s in enumerate(RATES)}
     sensors = {s: SpectralFeatureClassifier(n_bands=6) for s in RATES}
-    return TerrainEstimator(sensors=sensors, auto_label=False, random_state=0).fit(train)
+    # a switch to "new" twice as likely as to one given known terrain: the filter's prior is
+    # then not uniform, which the test of a completely lost course tells apart
+    return TerrainEstimator(sensors=sensors, auto_label=False, new_entry_weight=2.0,
+                            random_state=0).fit(train)
 
 
 def course(seed: int, seconds: int = 12, t0: float = 0.0) -> dict[str, Recording]:

@@ -2,16 +2,19 @@
 
 Setup: `TerrainEstimator` with the default measurement models (leg: `EchoStateClassifier`,
 whisker: `EigenFeatureClassifier`) is trained on single-terrain recordings of every known
-terrain from both rigs: ``train_recordings`` recordings per terrain (default 3, each with its
+terrain from both rigs: ``train_recordings`` recordings per terrain (default 6, each with its
 own seed, so its own draw of the terrain and of the sensor noise) sharing ``train_seconds``
-(default 300 s). One long recording per terrain (``train_recordings=1``) shows the models one
+(default 600 s). One long recording per terrain (``train_recordings=1``) shows the models one
 draw of each terrain: over seeds 0-7, fused accuracy with dropout and bumps averaged 96.5% with
-one recording of 300 s and 96.9% with three of 100 s (seed 3: 94.95% and 97.23%). Over seeds
-0-9, six recordings of 100 s (600 s per terrain) lowered the worst false "new" on known terrain
-from 7.2% (seed 9) to 5.0% (seed 6) but not the error: fused accuracy with dropout and bumps
-averaged 96.83% against 96.77%, and seed 6 fell from 94.52% to 93.31%; six recordings of 50 s
-averaged 96.57%. Test courses are random sequences of 5-30 s segments over the known terrains,
-driven by both rigs (other seeds). Conditions:
+one recording of 300 s and 96.9% with three of 100 s (seed 3: 94.95% and 97.23%; the
+estimator's defaults of then). With the estimator's defaults of now (`new_entry_weight` 1, the
+leg's look-alike probability 0.9), over seeds 0-9, six recordings of 100 s against three:
+fused accuracy with dropout and bumps 97.51% against 97.33% on average (worst seed 95.24%
+against 95.73%), the worst false "new" on known terrain 3.8% against 6.2% (seed 9, known
+windows of the clean courses with a never-seen terrain), the worst share of the never-seen
+terrain's windows called new with faults 91.4% against 91.0%. Test courses are random
+sequences of 5-30 s segments over the known terrains, driven by both rigs (other seeds).
+Conditions:
 
 - ``clean``; ``dropout`` (20% of each sensor's samples lost in 0.1-1 s gaps); ``bumps`` (0.2
   impulsive disturbances per second); ``both`` (dropout and bumps);
@@ -29,7 +32,7 @@ latency; expected calibration error of the fused posterior; new-terrain recall a
 rate.
 
 Rerun: ``terrainest evaluate --protocol filter --seed 0 --json`` (``--quick`` for a smaller
-version; ``--train-seconds 600 --train-recordings 6`` for another training setup).
+version; ``--train-seconds 300 --train-recordings 3`` for another training setup).
 """
 
 from __future__ import annotations
@@ -89,11 +92,11 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
         known: Sequence[str] | None = None, train_seconds: float | None = None,
         n_courses: int | None = None, course_seconds: float | None = None,
         dropout: float = 0.2, bumps: float = 0.2, settle: float = 3.0,
-        hop: float | None = None, train_recordings: int = 3,
+        hop: float | None = None, train_recordings: int = 6,
         progress: bool = False) -> dict[str, Any]:
     """Run the filter study; returns plain JSON-ready numbers per condition.
 
-    `train_seconds` (default 300, quick 120) is the training time per terrain, split evenly
+    `train_seconds` (default 600, quick 120) is the training time per terrain, split evenly
     over `train_recordings` recordings (seeds ``1000 + seed + 100 i``).
     """
     from terrainest.estimator import TerrainEstimator
@@ -112,7 +115,7 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
             or train_recordings < 1:
         raise ValueError(f"train_recordings must be a whole number >= 1, got {train_recordings!r}")
     n_recordings = int(train_recordings)
-    train_seconds = check_train_seconds(train_seconds) or (120.0 if quick else 300.0)
+    train_seconds = check_train_seconds(train_seconds) or (120.0 if quick else 600.0)
     n_courses = n_courses or (2 if quick else 6)
     course_seconds = course_seconds or (90.0 if quick else 180.0)
     rng = as_generator(seed)

@@ -230,6 +230,24 @@ def test_look_alike_reaches_the_named_sensor_only():
     assert est.models_["s2"].novelty_.look_alike == 0.5
 
 
+def test_the_default_leg_sensor_looks_alike_unless_named():
+    """The default sensors: the leg's look-alike probability is `DEFAULT_LOOK_ALIKE`'s unless
+    `look_alike` names it; a user's own sensor called "leg" gets the novelty model's 0.5."""
+    from terrainest.estimator import DEFAULT_LOOK_ALIKE
+
+    est = TerrainEstimator(auto_label=False)
+    assert est._look_alike_of("leg") == DEFAULT_LOOK_ALIKE["leg"] == 0.9
+    assert est._look_alike_of("whisker") is None
+    est = TerrainEstimator(auto_label=False, look_alike={"leg": 0.4})
+    assert est._look_alike_of("leg") == 0.4
+    est = TerrainEstimator(sensors={"leg": SpectralFeatureClassifier(n_bands=8),
+                                    "s2": SpectralFeatureClassifier(n_bands=8)},
+                           window=1.0, auto_label=False, random_state=0)
+    assert est._look_alike_of("leg") is None
+    est.fit({"leg": training(seconds=30.0)["s1"], "s2": training(seconds=30.0)["s2"]})
+    assert est.models_["leg"].novelty_.look_alike == 0.5
+
+
 def _new_recall(recs, **options):
     """Share of the never-seen terrain e's windows (3 s after it begins) called "new" by a
     two-sensor estimator with `options`, and the trace."""
@@ -347,7 +365,7 @@ def test_look_mix_learns_a_new_terrain_that_looks_like_two_known_ones():
         recall[mix], trace = _new_recall(recs, **options)
         assert np.all(trace.map[(trace.truth == "b") & (trace.time_since_switch() >= 3.0)] == "b")
     assert recall[2.0] >= 0.95 and recall[2.0] >= recall[None] + 0.05  # here 1.0 vs 0.89
-    assert recall["default"] >= 0.95  # the defaults (look_mix=1, new_entry_weight=2): 1.0
+    assert recall["default"] >= 0.95  # the defaults (look_mix=1, new_entry_weight=1)
 
 
 @pytest.mark.parametrize("mix, memory", [(0.0, 0.0), (-1.0, 0.0), (True, 0.0), ("2", 0.0),

@@ -40,10 +40,11 @@ def test_training_time_is_split_over_recordings_with_their_own_seeds(monkeypatch
 
     monkeypatch.setattr(common, "training_recordings", fake)
     with pytest.raises(_Trained):
-        run(seed=4, known=("floor", "sand"), novel="carpet", train_seconds=300.0)
+        run(seed=4, known=("floor", "sand"), novel="carpet")
     with pytest.raises(_Trained):
         run(seed=4, known=("floor", "sand"), novel="carpet", train_seconds=300.0, train_recordings=1)
-    assert calls == [(("floor", "sand"), 100.0, (1004, 1104, 1204)),
+    # the default: six recordings of 100 s
+    assert calls == [(("floor", "sand"), 100.0, (1004, 1104, 1204, 1304, 1404, 1504)),
                      (("floor", "sand"), 300.0, (1004,))]
 
 
