@@ -491,7 +491,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="training seconds per terrain (protocols filter, faults, seed-a)")
     p.add_argument("--train-recordings", type=int, default=None,
                    help="recordings the training seconds are split over, each its own draw of "
-                        "the terrain (protocol filter; default 6)")
+                        "the terrain (protocols filter, default 6, and faults, default 1)")
     p.add_argument("--out", help="also write the JSON result to this file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_evaluate)

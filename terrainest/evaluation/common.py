@@ -10,7 +10,7 @@ from terrainest._rng import as_generator
 from terrainest.recording import Recording
 
 __all__ = ["training_recordings", "random_course", "simulate_course", "switch_latencies",
-           "check_train_seconds", "RIG_OF_SENSOR"]
+           "check_train_seconds", "check_train_recordings", "training_seeds", "RIG_OF_SENSOR"]
 
 RIG_OF_SENSOR = {"leg": "leg", "whisker": "whisker"}
 
@@ -25,6 +25,20 @@ def check_train_seconds(value: Any) -> float | None:
         raise ValueError(f"train_seconds must be a positive number of seconds per terrain (or None "
                          f"for the default), got {value!r}")
     return float(value)
+
+
+def check_train_recordings(value: Any) -> int:
+    """`value` as an int; a clear error unless it is a whole number >= 1."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"train_recordings must be a whole number >= 1, got {value!r}")
+    return int(value)
+
+
+def training_seeds(seed: int, n_recordings: int) -> tuple[int, ...]:
+    """Seeds of a protocol's `n_recordings` training recordings per terrain:
+    ``1000 + seed + 100 i``, so the first is the single recording's seed and every recording
+    is its own draw of each terrain and of the sensor noise."""
+    return tuple(1000 + seed + 100 * i for i in range(n_recordings))
 
 
 def training_recordings(terrains: Sequence[str], *, seconds: float, seeds: Sequence[int],

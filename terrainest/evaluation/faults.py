@@ -76,7 +76,8 @@ def _accuracy(est: Any, courses: Sequence[dict], known: Sequence[str], settle: f
 def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = None,
         train_seconds: float | None = None, n_courses: int | None = None,
         course_seconds: float | None = None, levels: dict[str, Sequence[float]] | None = None,
-        settle: float = 3.0, progress: bool = False) -> dict[str, Any]:
+        settle: float = 3.0, train_recordings: int = 1,
+        progress: bool = False) -> dict[str, Any]:
     """Run the fault-degradation study; returns plain JSON-ready numbers.
 
     Parameters
@@ -94,6 +95,10 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
         `QUICK_FAULT_LEVELS`. Level 0 is added where missing.
     settle : float
         Seconds after every switch that are not scored.
+    train_recordings : int
+        Recordings the training seconds of every terrain are split over, each its own draw of
+        the terrain (seeds ``1000 + seed + 100 i``, as the ``filter`` protocol, whose default
+        is 6; here 1, the setup of the figures measured so far).
     progress : bool
         Print one line per kind.
 
@@ -104,8 +109,9 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
         ``clean`` (level-0 accuracies), ``windows_scored`` and ``setup``.
     """
     from terrainest.estimator import TerrainEstimator
-    from terrainest.evaluation.common import (check_train_seconds, random_course, simulate_course,
-                                              training_recordings)
+    from terrainest.evaluation.common import (check_train_recordings, check_train_seconds,
+                                              random_course, simulate_course, training_recordings,
+                                              training_seeds)
     from terrainest.physics.sensors import inject_faults
     from terrainest.physics.terrain import TERRAINS
 
@@ -120,10 +126,12 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
         raise ValueError(f"unknown fault kinds {sorted(unknown)}; choose from {sorted(FAULT_LEVELS)}")
     grid = {k: tuple(sorted({0.0, *(float(v) for v in vals)})) for k, vals in grid.items()}
     train_seconds = check_train_seconds(train_seconds) or (120.0 if quick else 300.0)
+    n_recordings = check_train_recordings(train_recordings)
     n_courses = int(n_courses or (3 if quick else 6))
     course_seconds = float(course_seconds or (90.0 if quick else 180.0))
     rng = as_generator(seed)
-    train = training_recordings(known, seconds=train_seconds, seeds=(1000 + seed,), progress=progress)
+    train = training_recordings(known, seconds=train_seconds / n_recordings,
+                                seeds=training_seeds(seed, n_recordings), progress=progress)
     est = TerrainEstimator(auto_label=False, random_state=int(rng.integers(2**31)))
     est.fit(train)
     courses = []
@@ -160,7 +168,8 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
         "clean": clean,
         "curves": curves,
         "windows_scored": windows,
-        "setup": {"known": list(known), "train_seconds": train_seconds, "courses": n_courses,
+        "setup": {"known": list(known), "train_seconds": train_seconds,
+                  "train_recordings": n_recordings, "courses": n_courses,
                   "course_seconds": course_seconds, "settle_s": settle, "seed": seed,
                   "window_s": est.window, "fusion_weights": est.fusion_weights_},
     }

@@ -100,8 +100,9 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
     over `train_recordings` recordings (seeds ``1000 + seed + 100 i``).
     """
     from terrainest.estimator import TerrainEstimator
-    from terrainest.evaluation.common import (check_train_seconds, random_course, simulate_course,
-                                              switch_latencies, training_recordings)
+    from terrainest.evaluation.common import (check_train_recordings, check_train_seconds,
+                                              random_course, simulate_course, switch_latencies,
+                                              training_recordings, training_seeds)
     from terrainest.filters.consistency import expected_calibration_error
     from terrainest.physics.sensors import inject_faults
     from terrainest.physics.terrain import TERRAINS
@@ -111,16 +112,13 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
     known = tuple(known)
     if novel in known:
         raise ValueError(f"the never-seen terrain {novel!r} must not be among the known terrains")
-    if isinstance(train_recordings, bool) or not isinstance(train_recordings, (int, np.integer)) \
-            or train_recordings < 1:
-        raise ValueError(f"train_recordings must be a whole number >= 1, got {train_recordings!r}")
-    n_recordings = int(train_recordings)
+    n_recordings = check_train_recordings(train_recordings)
     train_seconds = check_train_seconds(train_seconds) or (120.0 if quick else 600.0)
     n_courses = n_courses or (2 if quick else 6)
     course_seconds = course_seconds or (90.0 if quick else 180.0)
     rng = as_generator(seed)
     train = training_recordings(known, seconds=train_seconds / n_recordings,
-                                seeds=tuple(1000 + seed + 100 * i for i in range(n_recordings)),
+                                seeds=training_seeds(seed, n_recordings),
                                 progress=progress)
     est = TerrainEstimator(auto_label=False, hop=hop, random_state=int(rng.integers(2**31)))
     est.fit(train)

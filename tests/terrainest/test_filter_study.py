@@ -49,9 +49,33 @@ def test_training_time_is_split_over_recordings_with_their_own_seeds(monkeypatch
 
 
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True, "3"])
-def test_train_recordings_must_be_a_whole_number_of_at_least_one(bad):
+def test_train_recordings_must_be_a_whole_number_of_at_least_one(bad, monkeypatch):
+    from terrainest.evaluation import faults
+
+    def fake(*a, **kw):
+        raise AssertionError("simulated before checking its arguments")
+
+    monkeypatch.setattr(common, "training_recordings", fake)
     with pytest.raises(ValueError, match="train_recordings must be a whole number >= 1"):
         run(seed=0, known=("floor", "sand"), novel="carpet", train_recordings=bad)
+    with pytest.raises(ValueError, match="train_recordings must be a whole number >= 1"):
+        faults.run(seed=0, known=("floor", "sand"), train_recordings=bad)
+
+
+def test_the_faults_protocol_trains_on_one_recording_unless_told(monkeypatch):
+    from terrainest.evaluation import faults
+
+    calls = []
+
+    def fake(terrains, *, seconds, seeds, **kw):
+        calls.append((seconds, seeds))
+        raise _Trained
+
+    monkeypatch.setattr(common, "training_recordings", fake)
+    for options in ({}, {"train_recordings": 4}):
+        with pytest.raises(_Trained):
+            faults.run(seed=3, known=("floor", "sand"), train_seconds=200.0, **options)
+    assert calls == [(200.0, (1003,)), (50.0, (1003, 1103, 1203, 1303))]
 
 
 @pytest.mark.parametrize("bad", [0, -30.0, float("nan"), float("inf"), True, "300"])
@@ -75,8 +99,13 @@ def test_the_command_line_passes_the_training_setup_to_the_protocol(monkeypatch,
               "--train-recordings", "4"])
     assert calls == [(30.0, (1002, 1102, 1202, 1302))]
     # a protocol without the option says so, naming the option as typed
-    assert main(["evaluate", "--protocol", "faults", "--train-recordings", "2"]) == 2
+    assert main(["evaluate", "--protocol", "seed-a", "--train-recordings", "2"]) == 2
     assert "does not take --train-recordings" in capsys.readouterr().err
+    calls.clear()
+    with pytest.raises(_Trained):
+        main(["evaluate", "--protocol", "faults", "--seed", "1", "--train-seconds", "90",
+              "--train-recordings", "3"])
+    assert calls == [(30.0, (1001, 1101, 1201))]
     assert main(["evaluate", "--protocol", "filter", "--train-recordings", "0"]) == 2
     assert "train_recordings must be a whole number >= 1" in capsys.readouterr().err
 
