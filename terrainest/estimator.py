@@ -51,7 +51,7 @@ from terrainest.recording import Recording
 from terrainest.reliability import (observed_reliability, observer_keys, observer_signals,
                                     stream_reliability)
 
-__all__ = ["TerrainEstimator", "BeliefTrace", "PROPERTY_NAMES", "catalogue_properties"]
+__all__ = ["TerrainEstimator", "BeliefTrace", "PROPERTY_NAMES", "DEFAULT_LOOK_ALIKE", "catalogue_properties"]
 
 NEW = "new"
 LEAD_IN = 1.0  # s of signal before a window that the disturbance observer sees first

@@ -248,6 +248,24 @@ def test_the_default_leg_sensor_looks_alike_unless_named():
     assert est.models_["leg"].novelty_.look_alike == 0.5
 
 
+def test_fitting_the_default_sensors_gives_the_leg_its_look_alike(monkeypatch):
+    """Through `fit`: with the default sensors (cheap stand-ins here) the leg's novelty model
+    gets `DEFAULT_LOOK_ALIKE`'s 0.9 and the whisker 0.5; `look_alike` still overrides it."""
+    import terrainest.estimator as estimator_module
+
+    monkeypatch.setattr(estimator_module, "_default_sensors",
+                        lambda: {"leg": SpectralFeatureClassifier(n_bands=8),
+                                 "whisker": SpectralFeatureClassifier(n_bands=8)})
+    data = training(seconds=30.0)
+    recs = {"leg": data["s1"], "whisker": data["s2"]}
+    est = TerrainEstimator(window=1.0, auto_label=False, random_state=0).fit(recs)
+    assert est.models_["leg"].novelty_.look_alike == 0.9
+    assert est.models_["whisker"].novelty_.look_alike == 0.5
+    est = TerrainEstimator(window=1.0, auto_label=False, look_alike={"leg": 0.3},
+                           random_state=0).fit(recs)
+    assert est.models_["leg"].novelty_.look_alike == 0.3
+
+
 def _new_recall(recs, **options):
     """Share of the never-seen terrain e's windows (3 s after it begins) called "new" by a
     two-sensor estimator with `options`, and the trace."""
