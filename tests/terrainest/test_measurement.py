@@ -145,3 +145,64 @@ def test_a_novelty_model_saved_before_per_class_laws_uses_the_pooled_gamma_law()
     assert list(pooled.class_score_law_) == ["gamma", "gamma"]  # Gaussian classes
     Ft = rng.normal(size=(50, 4)) * 2.0
     np.testing.assert_allclose(old.log_ratio(Ft), pooled.log_ratio(Ft))
+
+
+
+def _drawn(rng, draws_per_class, n_per_draw, dim=3, spread_between=1.0):
+    """Two classes, each recorded several times: every recording (draw) has its own centre."""
+    F, y, d = [], [], []
+    for k, centre in (("a", 0.0), ("b", 8.0)):
+        for i in range(draws_per_class):
+            shift = centre + spread_between * rng.normal(size=dim)
+            F.append(shift + 0.3 * rng.normal(size=(n_per_draw, dim)))
+            y += [k] * n_per_draw
+            d += [f"{k}{i}"] * n_per_draw
+    return np.concatenate(F), np.array(y), np.array(d)
+
+
+def test_draws_let_a_new_recording_of_a_known_terrain_look_known():
+    """Split by window, the held-out scores hold the spread within a recording only, and
+    fresh recordings of known terrain "a" (each with its own centre) often look new; judged
+    by recordings left out, the law holds the spread between recordings. A terrain far from
+    both still looks new."""
+    rng = np.random.default_rng(0)
+    F, y, d = _drawn(rng, 6, 150)
+    by_window = FeatureNovelty(random_state=0).fit(F, y)
+    by_draw = FeatureNovelty(random_state=0).fit(F, y, draws=d)
+    fresh = np.concatenate([rng.normal(size=3) + 0.3 * rng.normal(size=(100, 3)) for _ in range(20)])
+    r_window = by_window.log_ratio(fresh, look_alike=0.0)
+    r_draw = by_draw.log_ratio(fresh, look_alike=0.0)
+    assert np.mean(r_draw > 2.0) < 0.5 * np.mean(r_window > 2.0)
+    assert np.mean(r_draw) < np.mean(r_window) - 0.5
+    far = np.array([-12.0, 0.0, 0.0]) + 0.3 * rng.normal(size=(200, 3))
+    assert np.mean(by_draw.log_ratio(far, look_alike=0.0) > 0) > 0.95
+    # a class recorded once is split by window, as without draws
+    one = np.where(y == "a", "a0", d)
+    again = FeatureNovelty(random_state=0).fit(F, y, draws=one)
+    k = list(again.classes_).index("a")
+    mean = lambda m: m.class_score_shape_[k] * m.class_score_scale_[k]  # noqa: E731
+    assert mean(again) == pytest.approx(mean(by_window), rel=0.3)
+    assert mean(by_draw) > 2.0 * mean(by_window)
+    with pytest.raises(ValueError, match="draws must have shape"):
+        FeatureNovelty().fit(F, y, draws=d[:5])
+
+
+def test_sensor_model_passes_the_recording_of_every_window_to_its_novelty_model():
+    from terrainest.measurement import SensorModel
+    from terrainest.models import EigenFeatureClassifier
+
+    rng = np.random.default_rng(3)
+    X, y, d = [], [], []
+    for k, base in (("a", np.array([1.0, 2.0, 0.5])), ("b", np.array([2.0, 0.5, 1.0]))):
+        for i in range(4):  # each recording scales the channels its own way
+            gain = base * np.exp(0.3 * rng.normal(size=3))
+            X.append(gain[None, :, None] * rng.normal(size=(80, 3, 150)))
+            y += [k] * 80
+            d += [i + (10 if k == "b" else 0)] * 80
+    X, y, d = np.concatenate(X), np.array(y), np.array(d)
+    plain = SensorModel(EigenFeatureClassifier(), random_state=0).fit(X, y).novelty_
+    drawn = SensorModel(EigenFeatureClassifier(), random_state=0).fit(X, y, draws=d).novelty_
+    mean = lambda m: m.class_score_shape_ * m.class_score_scale_  # noqa: E731
+    assert np.all(mean(drawn) > 1.5 * mean(plain))  # recordings differ more than windows do
+    with pytest.raises(ValueError, match="draws must have shape"):
+        SensorModel(EigenFeatureClassifier()).fit(X, y, draws=d[:-1])
