@@ -366,9 +366,6 @@ class TerrainEstimator:
             raise ValueError("fit needs labelled recordings of at least two terrains")
         self.classes_ = classes
         self._train = {s: (X, y) for s, (X, y, _) in panels.items()}
-        # the recording of every training window: the novelty models judge known windows by
-        # recordings they were not fitted on
-        self._train_draws = {s: keys[:, 0].copy() for s, (_, _, keys) in panels.items()}
         self.models_ = {s: self._fit_model(s, *self._balanced(s)) for s in self.sensor_names_}
         self.fusion_weights_ = self._learn_fusion(panels)
         self.class_properties_ = {}
@@ -448,12 +445,9 @@ class TerrainEstimator:
             raise ValueError("the recordings hold no labelled window; are they shorter than the window?")
         return np.concatenate(Xs), np.concatenate(ys).astype(str), np.concatenate(keys).astype(np.int64)
 
-    def _balanced(self, sensor: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """The training windows of `sensor`, at most `max_per_class` per class (seeded
-        subsample), their labels and their recordings (None for estimators saved before
-        recordings were kept)."""
+    def _balanced(self, sensor: str) -> tuple[np.ndarray, np.ndarray]:
+        """The training windows of `sensor`, at most `max_per_class` per class (seeded subsample)."""
         X, y = self._train[sensor]
-        draws = getattr(self, "_train_draws", {}).get(sensor)
         keep = []
         for k in np.unique(y):
             idx = np.flatnonzero(y == k)
@@ -461,7 +455,7 @@ class TerrainEstimator:
                 idx = np.sort(self._rng.choice(idx, self.max_per_class, replace=False))
             keep.append(idx)
         keep = np.concatenate(keep)
-        return X[keep], y[keep], (None if draws is None else draws[keep])
+        return X[keep], y[keep]
 
     def _look_alike_of(self, sensor: str) -> float | None:
         """The look-alike probability `sensor`'s novelty model gets: `look_alike`'s, else
@@ -471,13 +465,12 @@ class TerrainEstimator:
             rho = DEFAULT_LOOK_ALIKE.get(sensor)
         return rho
 
-    def _fit_model(self, sensor: str, X: np.ndarray, y: np.ndarray,
-                   draws: np.ndarray | None = None) -> SensorModel:
+    def _fit_model(self, sensor: str, X: np.ndarray, y: np.ndarray) -> SensorModel:
         specs = self._sensor_specs()
         model = SensorModel(specs[sensor], novelty=self.new_terrain,
                             look_alike=self._look_alike_of(sensor),
                             random_state=int(self._rng.integers(2**31)))
-        return model.fit(X, y, draws=draws)
+        return model.fit(X, y)
 
     def _learn_fusion(self, panels: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> dict[str, float]:
         """Fusion weights from out-of-fold predictions (`terrainest.fusion`), checked by the
@@ -754,11 +747,6 @@ class TerrainEstimator:
             if Xb.size:
                 X, y = self._train[s]
                 self._train[s] = (np.concatenate([X, Xb]), np.concatenate([y, np.full(len(Xb), name)]))
-                draws = getattr(self, "_train_draws", {}).get(s)
-                if draws is not None:  # a created class's windows count as one recording
-                    own = draws[y == name]
-                    rec = int(own[0]) if own.size else int(draws.max(initial=-1)) + 1
-                    self._train_draws[s] = np.concatenate([draws, np.full(len(Xb), rec)])
             buffers[s].clear()
         for s in self.sensor_names_:
             self.models_[s] = self._fit_model(s, *self._balanced(s))

@@ -187,31 +187,6 @@ class _Gaussians:
         return 0.5 * d[np.arange(d.shape[0]), nearest], nearest
 
 
-def _held_out_folds(y: np.ndarray, group_idx: np.ndarray, draws: np.ndarray | None,
-                    rng: np.random.Generator) -> np.ndarray:
-    """The fold of every row, for scoring each row by Gaussians fitted without it.
-
-    Without draws (or when every class was recorded once): two random halves of the groups.
-    Otherwise one fold per draw: a class recorded ``D >= 2`` times has each of its draws in
-    its own fold (leave one recording out, so the Gaussians that score a draw were fitted on
-    ``D - 1`` others, nearly as many as at run time); the groups of a class recorded once
-    are spread over the folds at random.
-    """
-    n_groups = int(group_idx.max()) + 1
-    halves = (rng.random(n_groups) < 0.5)[group_idx]
-    counts = {k: np.unique(draws[y == k]).size for k in np.unique(y)} if draws is not None else {}
-    n_folds = max(counts.values(), default=1)
-    if n_folds < 2:
-        return halves.astype(int)
-    fold = rng.integers(n_folds, size=n_groups)[group_idx]
-    for k, count in counts.items():
-        if count >= 2:
-            in_k = y == k
-            _, which = np.unique(draws[in_k], return_inverse=True)
-            fold[in_k] = np.argsort(rng.permutation(count))[which]  # each draw its own fold
-    return fold
-
-
 class FeatureNovelty:
     """Absolute-scale "new terrain" evidence from a density model of window features.
 
@@ -220,8 +195,7 @@ class FeatureNovelty:
     Mahalanobis distance to the nearest class. On known terrain the score follows a law fitted
     to held-out scores (each half of the training windows scored by a model fitted on the
     other half, so that the spread of real known windows is seen rather than the optimistic
-    in-sample one; with `draws`, each recording of a terrain recorded several times scored by
-    a model fitted on the others, so that the spread between recordings is seen too): for whole windows a gamma law (a scaled chi-square for Gaussian classes),
+    in-sample one): for whole windows a gamma law (a scaled chi-square for Gaussian classes),
     or a kernel density of the log-score where that explains the scores better (`_WholeLaw`;
     features of real terrain, or of few training windows, give held-out scores a heavy tail
     that a gamma law misfits); for cut windows the kernel density. With `per_class`, a whole
@@ -295,7 +269,7 @@ class FeatureNovelty:
         self.random_state = random_state
 
     def fit(self, F: np.ndarray, y: np.ndarray, *, valid: np.ndarray | None = None,
-            groups: np.ndarray | None = None, draws: np.ndarray | None = None) -> "FeatureNovelty":
+            groups: np.ndarray | None = None) -> "FeatureNovelty":
         """Fit on features `F` (n, n_features) with labels `y` (n,); NaN rows are ignored.
 
         Parameters
@@ -307,12 +281,6 @@ class FeatureNovelty:
         groups : ndarray, shape (n,), optional
             Source window of each row: rows cut from the same window fall in the same random
             half, so no row is scored by Gaussians fitted on its own source.
-        draws : ndarray, shape (n,), optional
-            Recording (draw of the terrain) of each row. A class with rows from at least two
-            draws is split by draw: its held-out scores then come from draws the Gaussians did
-            not see, so the law of known scores holds the spread between recordings, not only
-            the spread within one, which a new recording of a known terrain shows. Classes
-            with one draw are split by `groups`.
         """
         if not (np.isfinite(self.width) and self.width > 1.0):
             raise ValueError(f"width must be a number > 1, got {self.width!r}")
@@ -327,13 +295,8 @@ class FeatureNovelty:
         groups = np.arange(n) if groups is None else np.asarray(groups)
         if valid.shape != (n,) or groups.shape != (n,):
             raise ValueError(f"valid and groups must have shape ({n},), got {valid.shape} and {groups.shape}")
-        if draws is not None:
-            draws = np.asarray(draws)
-            if draws.shape != (n,):
-                raise ValueError(f"draws must have shape ({n},), one recording id per row, got {draws.shape}")
         ok = np.isfinite(F).all(axis=1)
         F, y, valid, groups = F[ok], np.asarray(y)[ok], valid[ok], groups[ok]
-        draws = None if draws is None else draws[ok]
         full = valid >= _FULL
         self.classes_ = np.unique(y[full])
         if self.classes_.size < 2:
@@ -342,11 +305,10 @@ class FeatureNovelty:
         Z = self.scaler_.transform(F)
         self.gaussians_ = _Gaussians(Z[full], y[full], self.classes_, self.ridge)
         _, group_idx = np.unique(groups, return_inverse=True)
-        fold = _held_out_folds(y, group_idx, draws, rng)
+        halves = (rng.random(int(group_idx.max()) + 1) < 0.5)[group_idx]
         scores = np.full(len(y), np.nan)
         nearest = np.zeros(len(y), dtype=int)
-        for f in range(int(fold.max()) + 1):
-            part = fold == f
+        for part in (halves, ~halves):
             train = ~part & full
             if all(np.sum(y[train] == k) >= 2 for k in self.classes_) and part.any():
                 g = _Gaussians(Z[train], y[train], self.classes_, self.ridge)
@@ -510,24 +472,13 @@ class SensorModel:
                 return F
         return spectral_features(X, n_bands=8)
 
-    def fit(self, X: Any, y: Any, *, draws: Any = None) -> "SensorModel":
-        """Fit on windows `X` (n, channels, length) with labels `y` (n,).
-
-        `draws` (n,), optional, names the recording each window comes from; the novelty model
-        then judges known windows by draws it was not fitted on (`FeatureNovelty.fit`).
-        """
+    def fit(self, X: Any, y: Any) -> "SensorModel":
         X = check_panel(X, allow_nan=True)
         y = check_labels(y, X.shape[0])
-        if draws is not None:
-            draws = np.asarray(draws)
-            if draws.shape != (X.shape[0],):
-                raise ValueError(f"draws must have shape ({X.shape[0]},), one recording id per "
-                                 f"window, got {draws.shape}")
         keep = valid_fraction(X) >= self.min_valid
         if not keep.any():
             raise ValueError("no training window has enough valid samples")
         raw, y = X[keep], y[keep]  # with its lost samples, for the novelty levels
-        draws = None if draws is None else draws[keep]
         X = fill_gaps(raw)
         rng = as_generator(self.random_state)
         self.classifier_ = clone(self.classifier)
@@ -556,8 +507,7 @@ class SensorModel:
             kw = {} if self.look_alike is None else {"look_alike": float(self.look_alike)}
             self.novelty_ = FeatureNovelty(random_state=nov_rng, **kw).fit(
                 np.concatenate(F), np.concatenate(labels), valid=np.concatenate(v),
-                groups=np.concatenate(groups),
-                draws=None if draws is None else np.concatenate([draws] + [draws[sub]] * len(NOVELTY_LEVELS)))
+                groups=np.concatenate(groups))
         return self
 
     def proba(self, X: Any) -> tuple[np.ndarray, np.ndarray]:

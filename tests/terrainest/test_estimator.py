@@ -172,34 +172,6 @@ def test_auto_label_creates_a_class_from_a_new_terrain():
     np.testing.assert_allclose(trace.probs.sum(axis=1), 1.0, atol=1e-9)
 
 
-
-def test_the_novelty_models_judge_known_windows_by_recordings_they_did_not_see(monkeypatch):
-    """`fit` hands every sensor model the recording of each training window (its list
-    position), so a terrain recorded twice is calibrated on the recording left out; the
-    windows of a class created on the way (and those added to it later) count as one more
-    recording."""
-    import terrainest.estimator as estimator_module
-
-    seen = []
-    fit = estimator_module.SensorModel.fit
-
-    def spy(self, X, y, *, draws=None):
-        seen.append((np.asarray(y).copy(), None if draws is None else np.asarray(draws).copy()))
-        return fit(self, X, y, draws=draws)
-
-    monkeypatch.setattr(estimator_module.SensorModel, "fit", spy)
-    recs = {"s1": [synth([(k, 30.0)], 40 + 3 * r + j) for r in range(2) for j, k in enumerate("abc")]}
-    est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8)}, window=1.0,
-                           expected_duration=10.0, min_new_windows=10, retrain_every=5,
-                           random_state=0).fit(recs)
-    y, draws = seen[0]  # the sensor model (the fusion weights' models after it have no novelty)
-    for j, k in enumerate("abc"):  # terrain k is at list positions j and j + 3
-        assert set(draws[y == k].tolist()) == {j, j + 3}
-    trace = est.run({"s1": synth([("a", 5.0), ("d", 40.0)], 600)})
-    assert {"created", "retrained"} <= {e["kind"] for e in trace.events}
-    y, draws = seen[-1]
-    assert set(draws[y == "new_1"].tolist()) == {6}
-
 def test_bad_input(fitted):
     with pytest.raises(ValueError, match="unknown sensors"):
         TerrainEstimator(sensors={"s1": SpectralFeatureClassifier()}).fit({"zz": training()["s1"]})
