@@ -29,7 +29,10 @@ filter is scored on, a window whose samples were lost counting as an error
 the gain of the fused filter over the best of them (``gain_over_best_single_window`` and
 ``gain_over_best_single_window_all``); filtered accuracy per sensor and fused; median switch
 latency; expected calibration error of the fused posterior; new-terrain recall and false-alarm
-rate.
+rate. Where the errors are: ``fused_errors_by_time_since_switch`` (scored windows, errors and
+errors that called known terrain "new", in bins of 0-1.5, 1.5-4.5, 4.5-12 and over 12 s after
+the settling time) and ``confusion`` (true terrain -> called terrain -> windows, for the fused
+filter and for each single-window classifier over the windows it could classify).
 
 Rerun: ``terrainest evaluate --protocol filter --seed 0 --json`` (``--quick`` for a smaller
 version; ``--train-seconds 300 --train-recordings 3`` for another training setup).
@@ -43,7 +46,10 @@ import numpy as np
 
 from terrainest._rng import as_generator
 
-__all__ = ["run", "score_trace", "window_hits"]
+__all__ = ["confusion", "errors_by_time_since_switch", "run", "score_trace", "window_hits"]
+
+#: Bins of time since the last switch (s after `settle`) for the fused filter's errors.
+TSS_BINS = (0.0, 1.5, 4.5, 12.0)
 
 
 def score_trace(trace: Any, known: Sequence[str], *, settle: float) -> dict[str, np.ndarray]:
@@ -86,6 +92,52 @@ def window_hits(probs: np.ndarray, truth: np.ndarray, known: Sequence[str],
     hit = np.zeros(truth.size, dtype=bool)
     hit[ok] = pred == truth[ok]
     return hit[ok], hit[scored]
+
+
+def confusion(truth: Sequence[str], pred: Sequence[str], labels: Sequence[str]) -> dict[str, dict[str, int]]:
+    """Counts of (true terrain, called terrain) pairs: ``{truth: {called: count}}`` for every
+    label of `labels` (nonzero counts only, called terrains in order of count)."""
+    truth, pred = np.asarray(truth).astype(str), np.asarray(pred).astype(str)
+    if truth.shape != pred.shape:
+        raise ValueError(f"truth and pred must have the same shape, got {truth.shape} and {pred.shape}")
+    out: dict[str, dict[str, int]] = {}
+    for t in labels:
+        called, counts = np.unique(pred[truth == t], return_counts=True)
+        order = np.argsort(-counts, kind="stable")
+        out[str(t)] = {str(called[i]): int(counts[i]) for i in order}
+    return out
+
+
+def errors_by_time_since_switch(tss: np.ndarray, correct: np.ndarray, called_new: np.ndarray, *,
+                                settle: float, bins: Sequence[float] = TSS_BINS) -> list[dict[str, Any]]:
+    """The fused filter's scored windows and errors by time since the last switch.
+
+    Parameters
+    ----------
+    tss : ndarray, shape (n,)
+        Time since the last switch of every scored window (s, at least `settle`).
+    correct, called_new : ndarray of bool, shape (n,)
+        Whether the window was right, and whether it was called "new".
+    bins : sequence of float
+        Bin starts in seconds after `settle`; the last bin is open.
+
+    Returns
+    -------
+    list of dict
+        Per bin: ``from_s``, ``to_s`` (None for the open bin), ``windows``, ``errors`` and
+        ``errors_new`` (errors that called a known terrain "new").
+    """
+    tss, correct, called_new = (np.asarray(a) for a in (tss, correct, called_new))
+    if not (tss.shape == correct.shape == called_new.shape and tss.ndim == 1):
+        raise ValueError("tss, correct and called_new must be 1-d arrays of the same length")
+    edges = [settle + float(b) for b in bins] + [np.inf]
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        sel = (tss >= lo) & (tss < hi)
+        out.append({"from_s": lo, "to_s": None if np.isinf(hi) else hi, "windows": int(sel.sum()),
+                    "errors": int((sel & ~correct).sum()),
+                    "errors_new": int((sel & ~correct & called_new).sum())})
+    return out
 
 
 def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
@@ -136,6 +188,8 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
         acc: dict[str, list] = {"fused": [], "leg": [], "whisker": [], "leg_window": [],
                                 "whisker_window": [], "leg_window_all": [], "whisker_window_all": []}
         lat, probs, targets, new_rec, new_fa = [], [], [], [], []
+        tss, called = [], {"fused": [], "leg_window": [], "whisker_window": []}
+        truths = {"fused": [], "leg_window": [], "whisker_window": []}
         for j, recs in enumerate(courses[is_novel]):
             faulty = {}
             for s, rec in recs.items():
@@ -146,8 +200,12 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
                 sensors = faulty if setup == "fused" else {setup: faulty[setup]}
                 trace = est.run(sensors)
                 sc = score_trace(trace, known, settle=settle)
-                acc[setup].append(sc["correct"][sc["steady"] & ~sc["novel"]])
+                scored = sc["steady"] & ~sc["novel"]
+                acc[setup].append(sc["correct"][scored])
                 if setup == "fused":
+                    tss.append(trace.time_since_switch()[scored])
+                    called["fused"].append(np.asarray(trace.map)[scored])
+                    truths["fused"].append(np.asarray(trace.truth)[scored])
                     lat += switch_latencies(trace.t, trace.truth, trace.map, known)
                     probs.append(trace.probs[sc["steady"]])
                     targets.append(sc["target"][sc["steady"]])
@@ -156,9 +214,13 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
                     cols = [list(trace.hypotheses).index(k) for k in known]
                     for s in ("leg", "whisker"):
                         sp = trace.sensor_probs[s][:, cols]
-                        seen, every = window_hits(sp, trace.truth, known, sc["steady"] & ~sc["novel"])
+                        seen, every = window_hits(sp, trace.truth, known, scored)
                         acc[f"{s}_window"].append(seen)
                         acc[f"{s}_window_all"].append(every)
+                        ok = scored & ~np.isnan(sp).all(axis=1)
+                        called[f"{s}_window"].append(
+                            np.asarray(known)[np.argmax(np.nan_to_num(sp[ok], nan=-1.0), axis=1)])
+                        truths[f"{s}_window"].append(np.asarray(trace.truth)[ok])
         cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in acc.items()}
         lat_arr = np.array(lat, dtype=float)
         res = {
@@ -182,6 +244,11 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
             res[f"gain_over_best_single_window{tail}"] = res["fused_filtered_accuracy"] - best
         if is_novel:
             res["new_terrain_recall"] = float(np.concatenate(new_rec).mean())
+        fused_called = np.concatenate(called["fused"])
+        res["fused_errors_by_time_since_switch"] = errors_by_time_since_switch(
+            np.concatenate(tss), cat["fused"], fused_called == "new", settle=settle)
+        res["confusion"] = {name: confusion(np.concatenate(truths[name]), np.concatenate(called[name]), known)
+                            for name in called}
         results[name] = res
     results["setup"] = {"known": list(known), "novel": novel, "train_seconds": train_seconds,
                         "train_recordings": n_recordings,

@@ -1,6 +1,7 @@
-"""The ``filter`` protocol's scoring of single-window classifiers and its training setup, and the
-training arguments of the simulated protocols and of the command line (the protocol itself is run
-by ``terrainest evaluate --protocol filter``; minutes, so not in the tests)."""
+"""The ``filter`` protocol's scoring of single-window classifiers, its error breakdown and its
+training setup, and the training arguments of the simulated protocols and of the command line (the
+full protocol is run by ``terrainest evaluate --protocol filter``, minutes; here only a small run
+of two terrains, seconds)."""
 
 import numpy as np
 import pytest
@@ -122,3 +123,51 @@ def test_the_other_protocols_check_train_seconds_before_simulating(module, monke
     for bad in (0, -5.0, float("nan")):
         with pytest.raises(ValueError, match="train_seconds must be a positive number"):
             proto.run(seed=0, train_seconds=bad)
+
+
+def test_confusion_counts_every_pair_and_keeps_every_true_label():
+    from terrainest.evaluation.filter_study import confusion
+
+    got = confusion(["a", "a", "a", "b"], ["a", "new", "new", "a"], ["a", "b", "c"])
+    assert got == {"a": {"new": 2, "a": 1}, "b": {"a": 1}, "c": {}}
+    assert list(got["a"]) == ["new", "a"]  # most called first
+    with pytest.raises(ValueError, match="same shape"):
+        confusion(["a"], ["a", "b"], ["a"])
+
+
+def test_errors_by_time_since_switch_bins_from_the_settling_time():
+    from terrainest.evaluation.filter_study import errors_by_time_since_switch
+
+    tss = np.array([3.0, 4.4, 4.5, 7.0, 20.0, 100.0])
+    correct = np.array([False, True, False, True, False, True])
+    new = np.array([True, False, False, False, True, False])
+    bins = errors_by_time_since_switch(tss, correct, new, settle=3.0)
+    assert [(b["from_s"], b["to_s"]) for b in bins] == [(3.0, 4.5), (4.5, 7.5), (7.5, 15.0), (15.0, None)]
+    assert [b["windows"] for b in bins] == [2, 2, 0, 2]
+    assert [b["errors"] for b in bins] == [1, 1, 0, 1]
+    assert [b["errors_new"] for b in bins] == [1, 0, 0, 1]
+    with pytest.raises(ValueError, match="same length"):
+        errors_by_time_since_switch(tss, correct[:-1], new, settle=3.0)
+
+
+def test_the_error_breakdown_adds_up_to_the_reported_accuracies(tmp_path, monkeypatch):
+    """A small run of the protocol (two terrains, one short course per condition): the bins
+    and the confusion counts hold every scored window, and their diagonals give the reported
+    accuracies."""
+    monkeypatch.setenv("TERRAINEST_CACHE", str(tmp_path))
+    res = run(seed=0, quick=True, known=("floor", "sand"), novel="carpet", train_seconds=30.0,
+              train_recordings=1, n_courses=1, course_seconds=30.0)
+    for name in ("clean", "both", "novel_faults"):
+        r = res[name]
+        bins, conf = r["fused_errors_by_time_since_switch"], r["confusion"]
+        n = sum(b["windows"] for b in bins)
+        assert n == sum(sum(row.values()) for row in conf["fused"].values()) > 0
+        right = sum(conf["fused"][k].get(k, 0) for k in conf["fused"])
+        assert right / n == pytest.approx(r["fused_filtered_accuracy"])
+        assert n - right == sum(b["errors"] for b in bins)
+        assert sum(b["errors_new"] for b in bins) == sum(conf["fused"][k].get("new", 0) for k in conf["fused"])
+        for s in ("leg", "whisker"):
+            rows = conf[f"{s}_window"]
+            seen = sum(sum(row.values()) for row in rows.values())
+            assert seen == pytest.approx(r[f"{s}_window_coverage"] * n)
+            assert sum(rows[k].get(k, 0) for k in rows) / seen == pytest.approx(r[f"{s}_window_accuracy"])
