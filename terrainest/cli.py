@@ -331,6 +331,11 @@ def _format_result(result: Any, indent: int = 0) -> str:
             if isinstance(v, dict):
                 lines.append(f"{pad}{k}:")
                 lines.append(_format_result(v, indent + 1))
+            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v) and len(v) <= 12:
+                lines.append(f"{pad}{k}:")  # a short list of records: one line each
+                for x in v:
+                    lines.append(f"{pad}  - " + ", ".join(
+                        f"{a}: {_fmt(b) if isinstance(b, float) else b}" for a, b in x.items()))
             elif isinstance(v, list) and len(v) > 12:
                 lines.append(f"{pad}{k}: [{len(v)} values]")
             else:

@@ -171,3 +171,14 @@ def test_bench_estimator_on_borealtc(borealtc_dir, monkeypatch):
     assert 0 < r["estimator_run_window_us"] < 1e6
     assert report["details"]["estimator"]["train_runs"] == 14
     assert report["details"]["estimator"]["run_windows"] > 0
+
+
+def test_text_output_puts_each_record_of_a_short_list_on_its_own_line():
+    from terrainest.cli import _format_result
+
+    text = _format_result({"both": {"bins": [{"from_s": 3.0, "to_s": 4.5, "errors": 2},
+                                             {"from_s": 4.5, "to_s": None, "errors": 0}],
+                                    "long": list(range(20)), "short": [1, 2]}})
+    assert text.splitlines() == ["both:", "  bins:", "    - from_s: 3, to_s: 4.5, errors: 2",
+                                 "    - from_s: 4.5, to_s: None, errors: 0",
+                                 "  long: [20 values]", "  short: [1, 2]"]
