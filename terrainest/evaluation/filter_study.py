@@ -46,7 +46,8 @@ import numpy as np
 
 from terrainest._rng import as_generator
 
-__all__ = ["confusion", "errors_by_time_since_switch", "run", "score_trace", "window_hits"]
+__all__ = ["confusion", "errors_by_time_since_switch", "run", "score_trace", "window_calls",
+           "window_hits"]
 
 #: Bins of time since the last switch (s after `settle`) for the fused filter's errors.
 TSS_BINS = (0.0, 1.5, 4.5, 12.0)
@@ -61,6 +62,16 @@ def score_trace(trace: Any, known: Sequence[str], *, settle: float) -> dict[str,
     target = np.array([hyps.index("new") if nt else hyps.index(t) for t, nt in zip(trace.truth, novel_truth)])
     return {"steady": steady, "novel": novel_truth, "correct": trace.correct(known=known),
             "target": target, "called_new": np.array([m not in known for m in trace.map])}
+
+
+def window_calls(probs: np.ndarray, known: Sequence[str],
+                 scored: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The scored windows a single-window classifier could classify (bool, shape (n,)) and the
+    terrain it called for each of them (shape (ok.sum(),)); see `window_hits` for the
+    arguments."""
+    probs = np.asarray(probs, dtype=float)
+    ok = ~np.isnan(probs).all(axis=1) & np.asarray(scored, dtype=bool)
+    return ok, np.asarray(known)[np.argmax(np.nan_to_num(probs[ok], nan=-1.0), axis=1)]
 
 
 def window_hits(probs: np.ndarray, truth: np.ndarray, known: Sequence[str],
@@ -84,11 +95,9 @@ def window_hits(probs: np.ndarray, truth: np.ndarray, known: Sequence[str],
     every : ndarray of bool, shape (scored.sum(),)
         Over every scored window, a window it could not classify counting as an error.
     """
-    probs = np.asarray(probs, dtype=float)
     truth = np.asarray(truth)
     scored = np.asarray(scored, dtype=bool)
-    ok = ~np.isnan(probs).all(axis=1) & scored
-    pred = np.asarray(known)[np.argmax(np.nan_to_num(probs[ok], nan=-1.0), axis=1)]
+    ok, pred = window_calls(probs, known, scored)
     hit = np.zeros(truth.size, dtype=bool)
     hit[ok] = pred == truth[ok]
     return hit[ok], hit[scored]
@@ -188,7 +197,8 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
         acc: dict[str, list] = {"fused": [], "leg": [], "whisker": [], "leg_window": [],
                                 "whisker_window": [], "leg_window_all": [], "whisker_window_all": []}
         lat, probs, targets, new_rec, new_fa = [], [], [], [], []
-        tss, called = [], {"fused": [], "leg_window": [], "whisker_window": []}
+        tss, called_new = [], []
+        called = {"fused": [], "leg_window": [], "whisker_window": []}
         truths = {"fused": [], "leg_window": [], "whisker_window": []}
         for j, recs in enumerate(courses[is_novel]):
             faulty = {}
@@ -204,6 +214,7 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
                 acc[setup].append(sc["correct"][scored])
                 if setup == "fused":
                     tss.append(trace.time_since_switch()[scored])
+                    called_new.append(sc["called_new"][scored])
                     called["fused"].append(np.asarray(trace.map)[scored])
                     truths["fused"].append(np.asarray(trace.truth)[scored])
                     lat += switch_latencies(trace.t, trace.truth, trace.map, known)
@@ -217,9 +228,8 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
                         seen, every = window_hits(sp, trace.truth, known, scored)
                         acc[f"{s}_window"].append(seen)
                         acc[f"{s}_window_all"].append(every)
-                        ok = scored & ~np.isnan(sp).all(axis=1)
-                        called[f"{s}_window"].append(
-                            np.asarray(known)[np.argmax(np.nan_to_num(sp[ok], nan=-1.0), axis=1)])
+                        ok, pred = window_calls(sp, known, scored)
+                        called[f"{s}_window"].append(pred)
                         truths[f"{s}_window"].append(np.asarray(trace.truth)[ok])
         cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in acc.items()}
         lat_arr = np.array(lat, dtype=float)
@@ -244,9 +254,8 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
             res[f"gain_over_best_single_window{tail}"] = res["fused_filtered_accuracy"] - best
         if is_novel:
             res["new_terrain_recall"] = float(np.concatenate(new_rec).mean())
-        fused_called = np.concatenate(called["fused"])
         res["fused_errors_by_time_since_switch"] = errors_by_time_since_switch(
-            np.concatenate(tss), cat["fused"], fused_called == "new", settle=settle)
+            np.concatenate(tss), cat["fused"], np.concatenate(called_new), settle=settle)
         res["confusion"] = {name: confusion(np.concatenate(truths[name]), np.concatenate(called[name]), known)
                             for name in called}
         results[name] = res
