@@ -362,9 +362,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
         rig = json.loads(manifest.read_text())["config"]["rig"]
         data = load_dataset(folder)
         recordings.setdefault(rig, []).extend(r for recs in data.values() for r in recs)
-    from terrainest.estimator import _default_sensors
+    from terrainest.estimator import default_sensors
 
-    sensors = {s: m for s, m in _default_sensors().items() if s in recordings}
+    sensors = {s: m for s, m in default_sensors().items() if s in recordings}
     exclude = set(args.exclude.split(",")) if args.exclude else set()
     if exclude:
         recordings = {s: [r for r in recs if str(r.labels[0]) not in exclude]

@@ -51,7 +51,7 @@ from terrainest.recording import Recording
 from terrainest.reliability import (observed_reliability, observer_keys, observer_signals,
                                     stream_reliability)
 
-__all__ = ["TerrainEstimator", "BeliefTrace", "PROPERTY_NAMES", "DEFAULT_LOOK_ALIKE", "catalogue_properties"]
+__all__ = ["TerrainEstimator", "default_sensors", "BeliefTrace", "PROPERTY_NAMES", "DEFAULT_LOOK_ALIKE", "catalogue_properties"]
 
 NEW = "new"
 LEAD_IN = 1.0  # s of signal before a window that the disturbance observer sees first
@@ -64,7 +64,8 @@ _PROPERTY_FLOOR_STD = np.array([0.1, 0.05, 0.0002])
 DEFAULT_LOOK_ALIKE: dict[str, float] = {"leg": 0.9}
 
 
-def _default_sensors() -> dict[str, Any]:
+def default_sensors() -> dict[str, Any]:
+    """Fresh unfitted default measurement models by sensor name (``"leg"``, ``"whisker"``)."""
     from terrainest.models.eigen import EigenFeatureClassifier
     from terrainest.models.esn import EchoStateClassifier
 
@@ -287,11 +288,12 @@ class TerrainEstimator:
                 raise ValueError(f"{name} must be a positive integer (n_folds >= 2), got {v!r}")
 
     @property
-    def _step(self) -> float:
+    def hop_seconds(self) -> float:
+        """Time between window starts in s (`hop`, else half the `window`)."""
         return float(self.hop if self.hop is not None else 0.5 * self.window)
 
     def _sensor_specs(self) -> dict[str, Any]:
-        sensors = _default_sensors() if self.sensors is None else dict(self.sensors)
+        sensors = default_sensors() if self.sensors is None else dict(self.sensors)
         if not sensors:
             raise ValueError("sensors must name at least one measurement model")
         return sensors
@@ -433,7 +435,7 @@ class TerrainEstimator:
         Xs, ys, keys = [], [], []
         for i, rec in enumerate(recs):
             starts = np.arange(rec.t[0], rec.t[-1] + 1.0 / rec.sample_rate - self.window + 1e-9,
-                               self._step)
+                               self.hop_seconds)
             if starts.size == 0:
                 continue
             X, y = windows_at(rec, starts, self.window)
@@ -518,15 +520,15 @@ class TerrainEstimator:
         # Fusion must not be worse than the best sensor alone: the filter's accuracy over
         # random courses of held-out stretches (segments as long as `expected_duration` on
         # average) sees errors that persist along a run, which the per-window loss does not.
-        idx = course_indices(keys, y, step_ms=1000.0 * self._step,
-                             mean_windows=self.expected_duration / self._step,
+        idx = course_indices(keys, y, step_ms=1000.0 * self.hop_seconds,
+                             mean_windows=self.expected_duration / self.hop_seconds,
                              n_windows=min(10 * len(y), 50000), random_state=self._rng)
         candidates = {"fused": weights}
         for s in self.sensor_names_:  # each sensor alone, with the weight it would get alone
             alone = fusion_weights({s: L[s]}, y)[s]
             candidates[s] = {t: (alone if t == s else 0.0) for t in self.sensor_names_}
         acc = {name: filtered_accuracy(L, y, w, idx, expected_duration=self.expected_duration,
-                                       dt=self._step) for name, w in candidates.items()}
+                                       dt=self.hop_seconds) for name, w in candidates.items()}
         best = max(self.sensor_names_, key=lambda s: acc[s])
         chosen = best if acc[best] > acc["fused"] else "fused"
         self.fusion_check_ = {"folds": " and ".join(sorted(kinds)), "filtered_accuracy": acc,
@@ -544,11 +546,11 @@ class TerrainEstimator:
         # the belief before any window: the terrain process's stationary law (uniform with
         # new_entry_weight 1), which windows without measurements then leave unchanged
         self.filter_ = TerrainFilter(list(self.classes_), new_terrain=self.new_terrain,
-                                     expected_duration=self.expected_duration, dt=self._step,
+                                     expected_duration=self.expected_duration, dt=self.hop_seconds,
                                      new_entry_weight=getattr(self, "new_entry_weight", 1.0),
                                      initial_probs="stationary")
         self.property_filter_ = PropertyFilter(PROPERTY_NAMES, process_std=[0.05, 0.02, 2e-4],
-                                               dt=self._step, initial_mean=[7.0, 0.5, 0.002],
+                                               dt=self.hop_seconds, initial_mean=[7.0, 0.5, 0.002],
                                                initial_std=[3.0, 0.5, 0.005])
         self._new_buffer: dict[str, list[np.ndarray]] = {s: [] for s in self.sensor_names_}
         if not hasattr(self, "_created"):
@@ -817,7 +819,7 @@ class TerrainEstimator:
         are added to the estimator (as `partial_fit` would).
         """
         self._check_run_input(recordings)
-        starts = window_grid(recordings, self.window, self._step)  # may refuse: before any reset
+        starts = window_grid(recordings, self.window, self.hop_seconds)  # may refuse: before any reset
         if reset:
             self.reset()
         panels, observed, truth = {}, {}, None
@@ -938,7 +940,7 @@ class TerrainEstimator:
                 self._dropped[s] = 0
 
         def start(s: str, k: int) -> int:  # sample index of window k's start, as `run` places it
-            return int(np.ceil(k * self._step * self.sample_rates_[s] - 1e-9))
+            return int(np.ceil(k * self.hop_seconds * self.sample_rates_[s] - 1e-9))
 
         while all(self._stream[s].shape[0] >= start(s, self._n_windows) - self._dropped[s] + lengths[s]
                   for s in self.sensor_names_):

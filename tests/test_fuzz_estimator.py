@@ -190,7 +190,7 @@ def test_step_streams_valid_posteriors(est, seed, sizes, lost):
             assert np.all(np.isfinite(p)) and np.all(p >= 0) and abs(p.sum() - 1) < 1e-9
             assert res["map"] in est.hypotheses
     seconds = delivered / RATES["imu"]  # chunks past the end of the course are empty
-    hop = est._step  # default: half the 1.5 s window
+    hop = est.hop_seconds  # default: half the 1.5 s window
     assert windows == (int((seconds - 1.5) / hop + 1e-9) + 1 if seconds >= 1.5 else 0)
 
 

@@ -263,5 +263,5 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
                         "train_recordings": n_recordings,
                         "courses_per_condition": n_courses, "course_seconds": course_seconds,
                         "dropout": dropout, "bumps_per_s": bumps, "settle_s": settle, "seed": seed,
-                        "window_s": est.window, "hop_s": est._step, "fusion_weights": est.fusion_weights_}
+                        "window_s": est.window, "hop_s": est.hop_seconds, "fusion_weights": est.fusion_weights_}
     return results

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from terrainest import Recording
-from terrainest.estimator import BeliefTrace, TerrainEstimator, _default_sensors
+from terrainest.estimator import BeliefTrace, TerrainEstimator, default_sensors
 from terrainest.models.eigen import EigenFeatureClassifier
 from terrainest.models.spectral import SpectralFeatureClassifier
 from terrainest.physics import inject_faults
@@ -253,7 +253,7 @@ def test_fitting_the_default_sensors_gives_the_leg_its_look_alike(monkeypatch):
     gets `DEFAULT_LOOK_ALIKE`'s 0.9 and the whisker 0.5; `look_alike` still overrides it."""
     import terrainest.estimator as estimator_module
 
-    monkeypatch.setattr(estimator_module, "_default_sensors",
+    monkeypatch.setattr(estimator_module, "default_sensors",
                         lambda: {"leg": SpectralFeatureClassifier(n_bands=8),
                                  "whisker": SpectralFeatureClassifier(n_bands=8)})
     data = training(seconds=30.0)
@@ -416,7 +416,7 @@ def test_default_whisker_readout_beats_seed_b_raw_eigenvalues():
     terrains = ("foam_a", "foam_b", "foam_c", "foam_d", "floor", "brick")
     X, y = _whisker_windows(terrains, 60.0, 100)
     Xt, yt = _whisker_windows(terrains, 30.0, 200)
-    default = _default_sensors()["whisker"]
+    default = default_sensors()["whisker"]
     assert isinstance(default, EigenFeatureClassifier)
     acc = {name: np.mean(clf.fit(X, y).predict(Xt) == yt)
            for name, clf in (("default", default), ("seed_b", EigenFeatureClassifier()))}
