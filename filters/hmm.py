@@ -37,6 +37,8 @@ import numpy as np
 __all__ = [
     "HMMPosterior",
     "HMMSmoothed",
+    "ForwardStep",
+    "forward_step",
     "hmm_filter",
     "hmm_smoother",
     "fixed_lag_smoother",
@@ -368,37 +370,73 @@ def _correct(pred: np.ndarray, row: np.ndarray) -> tuple[np.ndarray | None, floa
     return w / s, math.log(s) + am
 
 
+class ForwardStep(NamedTuple):
+    """Result of :func:`forward_step`.
+
+    Attributes
+    ----------
+    probs : ndarray, shape (K,)
+        ``p(z_t | y_{1:t})``; the predicted probabilities when the step was missing or rejected.
+    log_normaliser : float
+        ``log sum_k pred_k exp(l_k)`` in nats (0 for a missing or rejected step).
+    status : str
+        ``"updated"``, ``"missing"`` (no measurement) or ``"rejected"`` (the measurement ruled
+        out every state of non-zero predicted probability: no information).
+    """
+
+    probs: np.ndarray
+    log_normaliser: float
+    status: str
+
+
+def forward_step(predicted: np.ndarray, log_likelihood: np.ndarray | None) -> ForwardStep:
+    """One Bayes correction of the forward pass, the only one in the code base.
+
+    Parameters
+    ----------
+    predicted : ndarray, shape (K,)
+        ``p(z_t | y_{1:t-1})``, normalised.
+    log_likelihood : ndarray, shape (K,), or None
+        ``log p(y_t | z_t = k)`` in nats; None or all NaN = no measurement; ``-inf`` allowed.
+        Rows are checked by the callers (`check_log_likelihoods`, `TerrainFilter.update`).
+
+    Returns
+    -------
+    ForwardStep
+    """
+    if log_likelihood is None:
+        return ForwardStep(predicted, 0.0, "missing")
+    m = float(np.max(log_likelihood))
+    if m != m:
+        return ForwardStep(predicted, 0.0, "missing")
+    if m == -math.inf:
+        return ForwardStep(predicted, 0.0, "rejected")
+    with np.errstate(under="ignore", over="ignore"):
+        w = predicted * np.exp(log_likelihood - m)
+    s = float(w.sum())
+    if s > _TINY:
+        return ForwardStep(w / s, math.log(s) + m, "updated")
+    q, lz = _correct(predicted, log_likelihood)
+    if q is None:
+        return ForwardStep(predicted, 0.0, "rejected")
+    return ForwardStep(q, lz, "updated")
+
+
 def _forward(p0: np.ndarray, A: np.ndarray, L: np.ndarray, missing: np.ndarray):
     T, K = L.shape
     filt = np.empty((T, K))
     pred = np.empty((T, K))
     rejected = np.zeros(T, dtype=bool)
-    maxes = np.max(np.where(missing[:, None], 0.0, L), axis=1)
-    with np.errstate(under="ignore", over="ignore", invalid="ignore"):
-        scaled = np.exp(L - np.where(np.isfinite(maxes), maxes, 0.0)[:, None])
     logz = 0.0
     p = p0
-    dot = np.dot
     for t in range(T):
         if t:
-            p = dot(p, A)
+            p = np.dot(p, A)
         pred[t] = p
-        if missing[t] or maxes[t] == -np.inf:
-            rejected[t] = not missing[t]
-            filt[t] = p
-            continue
-        w = p * scaled[t]
-        s = w.sum()
-        if s > _TINY:
-            p = w / s
-            logz += math.log(s) + maxes[t]
-        else:
-            q, lz = _correct(p, L[t])
-            if q is None:
-                rejected[t] = True
-            else:
-                p = q
-                logz += lz
+        step = forward_step(p, None if missing[t] else L[t])
+        rejected[t] = step.status == "rejected"
+        p = step.probs
+        logz += step.log_normaliser
         filt[t] = p
     return logz, filt, pred, rejected
 

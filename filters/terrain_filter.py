@@ -22,10 +22,9 @@ import numpy as np
 
 from terrainest._rng import as_generator
 from terrainest.filters.hmm import (
-    _TINY,
     HMMPosterior,
-    _correct,
     check_probabilities,
+    forward_step,
     check_transition_matrix,
     hmm_filter,
     stationary_distribution,
@@ -243,21 +242,11 @@ class TerrainFilter:
             )
         if m == math.inf:
             raise ValueError("log_likelihoods contains +inf; log-likelihoods must be < +inf")
-        if m == -math.inf:
+        step = forward_step(self._AT @ self._p, x)
+        if step.status == "rejected":
             return self._reject()
-        p = self._AT @ self._p
-        with np.errstate(over="ignore"):  # values spanning more than the float range: far ones -> -inf
-            w = p * np.exp(x - m)
-        s = float(w.sum())
-        if s > _TINY:
-            self._p = w / s
-            self.marginal_loglik += math.log(s) + m
-        else:
-            q, lz = _correct(p, x)
-            if q is None:
-                return self._reject()
-            self._p = q
-            self.marginal_loglik += lz
+        self._p = step.probs
+        self.marginal_loglik += step.log_normaliser
         self.n_steps += 1
         self.last_status = "updated"
         return True
@@ -336,7 +325,7 @@ class TerrainFilter:
             self._initial = grow(self._initial)
         self._set_classes(self.classes + (name,))
         self._set_transition(A if A is not None else self._sticky(H + 1))
-        if getattr(self, "_stationary_initial", False):  # older files: no such flag
+        if self._stationary_initial:
             self._initial = stationary_distribution(self._A)
         return self
 
