@@ -68,7 +68,7 @@ from terrainest.physics import contact as law
 from terrainest.physics.cpg import (DEFAULT_UPDATE_RATE, GAITS, cpg_period, so2_run,
                                     swing_threshold)
 from terrainest.physics.sensors import quantise
-from terrainest.physics.terrain import SEED_A_TERRAINS, Course, Terrain
+from terrainest.physics.terrain import SEED_A_TERRAINS, Course, Terrain, terrain_properties
 from terrainest.recording import Recording
 
 __all__ = ["HexapodLeg", "LegGeometry", "leg_real_time_factor", "impact_restitution",
@@ -592,7 +592,9 @@ class HexapodLeg:
             reflex extends the leg), ``tc_angle``, ``ctr_angle``,
             ``fti_angle`` (rad), plus ``foot_sinkage`` and ``body_height`` (m) with
             ``ground_truth=True``; shape (round(duration * sample_rate), n_channels); labels
-            from the course at every sample time.
+            from the course at every sample time; ``meta`` with rig, gait, course, seed,
+            parameters and ``terrain_properties`` (`terrain_properties` of the course's
+            terrains).
 
         Raises
         ------
@@ -635,7 +637,8 @@ class HexapodLeg:
         t = np.arange(n_samples) / fs
         meta = {
             "rig": "leg", "gait": p["gait"], "sample_rate": fs, "course": course.to_dict(),
-            "seed": seed, "params": {k: v for k, v in self.get_params().items()},
+            "seed": seed, "terrain_properties": terrain_properties(course),
+            "params": {k: v for k, v in self.get_params().items()},
             "load_share": self.load_share, "time_step": h, "n_steps": int(sim["n_steps"]),
             "simulator": "exudyn",
         }

@@ -49,6 +49,8 @@ __all__ = [
     "Course",
     "get_terrain",
     "gibson_ashby_foam",
+    "PROPERTY_NAMES",
+    "terrain_properties",
 ]
 
 KINDS = ("rigid", "foam", "granular", "fibrous")
@@ -326,6 +328,48 @@ def get_terrain(terrain: "str | Terrain") -> Terrain:
                 "(make a new one with dataclasses.replace(TERRAINS[name], name=...))"
             ) from None
     raise TypeError(f"terrain must be a Terrain or a catalogue name, got {type(terrain).__name__}")
+
+
+PROPERTY_NAMES: tuple[str, ...] = ("log10_stiffness", "damping", "roughness_rms")
+"""Keys of `terrain_properties`: log10 of `Terrain.youngs_modulus` (log10 Pa), `Terrain.damping`
+(s/m) and `Terrain.roughness_rms` (m). The same names, in the same order, as
+`terrainest.catalogue.PROPERTY_NAMES` (physics may not import it; a test keeps them equal)."""
+
+
+def terrain_properties(terrains: "Iterable[Terrain | str] | Course") -> dict[str, dict[str, float]]:
+    """The physical properties of terrains as plain numbers, by terrain name.
+
+    What the rigs put into ``Recording.meta["terrain_properties"]`` and what a simulation
+    protocol passes as the catalogue of the measurement models
+    (``terrain_properties(TERRAINS)``), so that no model looks a class name up in `TERRAINS`.
+
+    Parameters
+    ----------
+    terrains : iterable of Terrain or str, or Course
+        Terrains or catalogue names (a mapping such as `TERRAINS` gives its names); a `Course`
+        gives its distinct terrains.
+
+    Returns
+    -------
+    dict
+        Terrain name -> ``{name: float for name in PROPERTY_NAMES}`` (JSON-able).
+
+    Raises
+    ------
+    ValueError
+        For an unknown name, or two different terrains under one name.
+    """
+    items = terrains.terrains if isinstance(terrains, Course) else terrains
+    out: dict[str, dict[str, float]] = {}
+    for item in items:
+        terrain = get_terrain(item)
+        props = {"log10_stiffness": math.log10(terrain.youngs_modulus),
+                 "damping": float(terrain.damping), "roughness_rms": float(terrain.roughness_rms)}
+        if out.get(terrain.name, props) != props:
+            raise ValueError(f"terrains holds two different terrains named {terrain.name!r}; "
+                             "give each terrain its own name")
+        out[terrain.name] = props
+    return out
 
 
 @dataclass(frozen=True, init=False)

@@ -93,7 +93,7 @@ import numpy as np
 from terrainest._rng import as_generator
 from terrainest.physics.profiles import path_profile, rolling_envelope
 from terrainest.physics.sensors import HallSensor, quantise
-from terrainest.physics.terrain import Course, Terrain, get_terrain
+from terrainest.physics.terrain import Course, Terrain, get_terrain, terrain_properties
 from terrainest.recording import Recording
 
 __all__ = [
@@ -339,7 +339,8 @@ class WhiskerRig:
         -------
         Recording
             Channels `CHANNELS` in V (quantised), shape (round(duration * sample_rate), 3),
-            labels from the course, ``meta`` with rig, speed, sample_rate, course and seed.
+            labels from the course, ``meta`` with rig, speed, sample_rate, course, seed and
+            ``terrain_properties`` (`terrain_properties` of the course's terrains).
 
         Raises
         ------
@@ -368,6 +369,7 @@ class WhiskerRig:
         t = np.arange(n_out) / p["sample_rate"]
         meta = {"rig": "whisker", "speed": p["speed"], "sample_rate": p["sample_rate"],
                 "course": course.to_dict(), "seed": seed,
+                "terrain_properties": terrain_properties(course),
                 "params": {k: (v if not isinstance(v, HallSensor) else repr(v))
                            for k, v in self.get_params().items()
                            if k not in ("speed", "sample_rate")}}
