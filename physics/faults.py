@@ -17,6 +17,7 @@ Every injected fault is written to ``meta["faults"]`` (plain JSON) and the call'
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
@@ -182,7 +183,8 @@ def _place_runs(rng: np.random.Generator, n: int, target: int, lo: int, hi: int,
 
 def _channel_sd(signals: np.ndarray) -> np.ndarray:
     """Standard deviation of every channel (NaN ignored); 1 where it is 0 or undefined."""
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN channel: handled below
         scale = np.nanstd(signals, axis=0) if np.isfinite(signals).any() else np.ones(signals.shape[1])
     return np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
 

@@ -19,6 +19,7 @@ from hypothesis.extra import numpy as hnp
 
 from fuzzing import fuzz_settings
 from terrainest import Recording, load_model, load_recording, read_csv, save_model
+from terrainest.physics.faults import Fault, fault_mask, inject_faults
 from terrainest.recording import _write_npz
 
 FUZZ = fuzz_settings(40, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
@@ -380,3 +381,55 @@ def test_read_csv_refuses_a_resampled_grid_too_large(tmp_path):
 def test_subnormal_time_steps_are_blamed_on_the_time_axis():
     with pytest.raises(ValueError, match="time step|spacing"):
         Recording([0.0, 1e-320], [[1.0], [2.0]], ("a",))
+
+
+# -- inject_faults ------------------------------------------------------------------------------------
+FAULT_SIZES = {"offset": st.floats(-10, 10), "gain": st.floats(-10, 10), "drift": st.floats(-10, 10),
+               "flatline": st.floats(-10, 10), "bump": st.floats(0, 10),
+               "stuck": st.none(), "dropout": st.none()}
+KEYWORD_FAULTS = {"dropout": st.floats(0, 0.9), "bumps": st.floats(0, 10), "stuck": st.floats(0, 0.9),
+                  "flatline": st.floats(0, 0.9), "drift": st.floats(0, 100)}
+
+
+@st.composite
+def fault_schedules(draw, rec):
+    span = float(rec.t[-1] - rec.t[0])
+    schedule = []
+    for _ in range(draw(st.integers(0, 4))):
+        kind = draw(st.sampled_from(sorted(FAULT_SIZES)))
+        onset = draw(st.one_of(st.none(), st.floats(float(rec.t[0]) - 1.0, float(rec.t[-1]) + 1.0)))
+        duration = None if kind == "bump" else draw(st.one_of(st.none(), st.floats(1e-3, span + 2.0)))
+        channels = draw(st.one_of(st.none(), st.lists(st.sampled_from(rec.channels), min_size=1, unique=True)))
+        schedule.append(Fault(kind, draw(FAULT_SIZES[kind]), onset, duration, channels))
+    return schedule
+
+
+def _covers_a_sample(fault, t):
+    onset = t[0] if fault.onset is None else fault.onset
+    end = math.inf if fault.duration is None else onset + fault.duration
+    return bool(np.any((t >= onset) & (t < end)))
+
+
+@FUZZ
+@given(recordings(max_n=80, max_c=3), st.data())
+def test_inject_faults_changes_only_the_samples_of_the_faults_it_records(rec, data):
+    rec = rec.replace(meta={})
+    schedule = data.draw(fault_schedules(rec))
+    keywords = data.draw(st.fixed_dictionaries({}, optional=KEYWORD_FAULTS))
+    seed = data.draw(st.integers(0, 2**32))
+    if not all(_covers_a_sample(f, rec.t) for f in schedule):
+        with pytest.raises(ValueError, match="covers no sample"):
+            inject_faults(rec, faults=schedule, random_state=seed, **keywords)
+        return
+    out = inject_faults(rec, faults=schedule, random_state=seed, **keywords)
+    assert out == inject_faults(rec, faults=schedule, random_state=seed, **keywords)
+    assert np.array_equal(out.t, rec.t) and out.channels == rec.channels
+    assert np.array_equal(out.labels, rec.labels)
+    json.dumps(out.meta, allow_nan=False)
+    assert {f["fault"] for f in out.meta["faults"] if "fault" in f} == set(range(len(schedule)))
+    for c, name in enumerate(rec.channels):
+        untouched = ~fault_mask(out, channel=name)
+        np.testing.assert_array_equal(out.signals[untouched, c], rec.signals[untouched, c])
+    lost = np.isnan(out.signals) & ~np.isnan(rec.signals)
+    for c, name in enumerate(rec.channels):
+        assert not (lost[:, c] & ~fault_mask(out, "dropout", channel=name) & ~fault_mask(out, "stuck", channel=name)).any()
