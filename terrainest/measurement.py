@@ -34,7 +34,8 @@ from sklearn.preprocessing import StandardScaler
 from terrainest._rng import as_generator
 from terrainest.filters.likelihood import posterior_to_loglik
 from terrainest.models._validation import check_labels, check_panel
-from terrainest.models.novelty import regularised_covariance
+from terrainest.models.novelty import (ClassGaussians, class_gaussians,
+                                       squared_mahalanobis_to_classes)
 from terrainest.models.spectral import spectral_features
 
 __all__ = ["FeatureNovelty", "SensorModel", "cut_gaps", "fill_gaps", "valid_fraction"]
@@ -158,33 +159,21 @@ class _WholeLaw:
         return cls(kind, float(shape), float(scale), x, h)
 
 
-class _Gaussians:
-    """Per-class means and precisions (correlations shrunk, plus a ridge) in a feature space."""
+def _class_gaussians(Z: np.ndarray, y: np.ndarray, classes: np.ndarray,
+                     ridge: float) -> ClassGaussians:
+    """The class Gaussians of `FeatureNovelty` in the standardised feature space `Z`: shrunk
+    correlations plus a ridge, the identity for a class with a single window, precisions as
+    computed (not symmetrised)."""
+    return class_gaussians(Z, y, classes, ridge=ridge, identity_if_single=True, symmetric=False)
 
-    def __init__(self, Z: np.ndarray, y: np.ndarray, classes: np.ndarray, ridge: float) -> None:
-        d = Z.shape[1]
-        means, precisions = [], []
-        for k in classes:
-            Zk = Z[y == k]
-            cov = regularised_covariance(Zk, ridge=ridge) if Zk.shape[0] > 1 else np.eye(d)
-            means.append(Zk.mean(axis=0))
-            precisions.append(np.linalg.inv(cov))
-        self.means = np.array(means)
-        self.precisions = np.array(precisions)
 
-    def sq_distances(self, Z: np.ndarray) -> np.ndarray:
-        """Squared Mahalanobis distance of every row to every class, shape (n, K)."""
-        diff = Z[:, None, :] - self.means[None, :, :]
-        return np.einsum("nkd,kde,nke->nk", diff, self.precisions, diff)
-
-    def score(self, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Half the squared Mahalanobis distance to the nearest class (nats on the Gaussian
-        scale), large where no known class explains the window, and the index of that class;
-        both shape (n,). Unlike the mixture density it does not favour classes with tight
-        covariances."""
-        d = self.sq_distances(Z)
-        nearest = d.argmin(axis=1)
-        return 0.5 * d[np.arange(d.shape[0]), nearest], nearest
+def _nearest_score(gaussians: ClassGaussians, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Half the squared Mahalanobis distance to the nearest class (nats on the Gaussian scale),
+    large where no known class explains the window, and the index of that class; both shape
+    (n,). Unlike the mixture density it does not favour classes with tight covariances."""
+    d = squared_mahalanobis_to_classes(Z, gaussians)
+    nearest = d.argmin(axis=1)
+    return 0.5 * d[np.arange(d.shape[0]), nearest], nearest
 
 
 class FeatureNovelty:
@@ -282,12 +271,7 @@ class FeatureNovelty:
             Source window of each row: rows cut from the same window fall in the same random
             half, so no row is scored by Gaussians fitted on its own source.
         """
-        if not (np.isfinite(self.width) and self.width > 1.0):
-            raise ValueError(f"width must be a number > 1, got {self.width!r}")
-        if not (0.0 <= self.look_alike < 1.0):
-            raise ValueError(f"look_alike must be in [0, 1), got {self.look_alike!r}")
-        if not isinstance(self.per_class, (bool, np.bool_)):
-            raise ValueError(f"per_class must be True or False, got {self.per_class!r}")
+        self._check_params()
         rng = as_generator(self.random_state)
         F = np.asarray(F, dtype=float)
         n = F.shape[0]
@@ -303,7 +287,23 @@ class FeatureNovelty:
             raise ValueError("the novelty model needs whole windows of at least two known terrains")
         self.scaler_ = StandardScaler().fit(F[full])
         Z = self.scaler_.transform(F)
-        self.gaussians_ = _Gaussians(Z[full], y[full], self.classes_, self.ridge)
+        self.gaussians_ = _class_gaussians(Z[full], y[full], self.classes_, self.ridge)
+        scores, nearest = self._held_out_scores(Z, y, full, groups, rng)
+        self._fit_score_laws(scores, nearest, valid, rng)
+        return self
+
+    def _check_params(self) -> None:
+        if not (np.isfinite(self.width) and self.width > 1.0):
+            raise ValueError(f"width must be a number > 1, got {self.width!r}")
+        if not (0.0 <= self.look_alike < 1.0):
+            raise ValueError(f"look_alike must be in [0, 1), got {self.look_alike!r}")
+        if not isinstance(self.per_class, (bool, np.bool_)):
+            raise ValueError(f"per_class must be True or False, got {self.per_class!r}")
+
+    def _held_out_scores(self, Z: np.ndarray, y: np.ndarray, full: np.ndarray, groups: np.ndarray,
+                         rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Scores (n,) and nearest classes (n,) of every row by Gaussians fitted on the other
+        random half of the source windows (in-sample where a half lacks a class)."""
         _, group_idx = np.unique(groups, return_inverse=True)
         halves = (rng.random(int(group_idx.max()) + 1) < 0.5)[group_idx]
         scores = np.full(len(y), np.nan)
@@ -311,10 +311,16 @@ class FeatureNovelty:
         for part in (halves, ~halves):
             train = ~part & full
             if all(np.sum(y[train] == k) >= 2 for k in self.classes_) and part.any():
-                g = _Gaussians(Z[train], y[train], self.classes_, self.ridge)
-                scores[part], nearest[part] = g.score(Z[part])
+                g = _class_gaussians(Z[train], y[train], self.classes_, self.ridge)
+                scores[part], nearest[part] = _nearest_score(g, Z[part])
         if not np.isfinite(scores[full]).any():
-            scores[full], nearest[full] = self.gaussians_.score(Z[full])
+            scores[full], nearest[full] = _nearest_score(self.gaussians_, Z[full])
+        return scores, nearest
+
+    def _fit_score_laws(self, scores: np.ndarray, nearest: np.ndarray, valid: np.ndarray,
+                        rng: np.random.Generator) -> None:
+        """The law of known scores at every level with at least 20 held-out scores, and the
+        never-seen terrain's flat density there (levels ascending, the whole-window law last)."""
         levels = [lv for lv in NOVELTY_LEVELS if lv < _FULL] + [_FULL]
         bins = np.searchsorted(levels, valid + 1e-9, side="right") - 1
         dens, kept, cut_scores = [], [], []
@@ -323,20 +329,7 @@ class FeatureNovelty:
             if sc.size < 20:
                 continue
             if lv == _FULL:
-                # the score's distribution on whole known windows, pooled and by nearest class
-                whole = (bins == b) & np.isfinite(scores)
-                pooled = _WholeLaw.fit(sc, rng)
-                self.score_shape_, self.score_scale_ = pooled.shape, pooled.scale
-                laws = [_WholeLaw.fit(scores[whole & (nearest == k)], rng)
-                        if self.per_class and np.sum(whole & (nearest == k)) >= MIN_CLASS_SCORES
-                        else pooled for k in range(self.classes_.size)]
-                self.class_score_shape_ = np.array([law.shape for law in laws])
-                self.class_score_scale_ = np.array([law.scale for law in laws])
-                self.class_score_law_ = np.array([law.kind for law in laws])
-                self.class_log_scores_ = np.full((len(laws), _MAX_WHOLE_POINTS), np.nan)
-                for k, law in enumerate(laws):
-                    self.class_log_scores_[k, : law.points.size] = law.points
-                self.class_bandwidth_ = np.array([law.bandwidth for law in laws])
+                self._fit_whole_laws(sc, scores, nearest, (bins == b) & np.isfinite(scores), rng)
             else:
                 # cut windows' scores are a mixture (a splice across a large swing inflates
                 # some by orders of magnitude): a kernel density of their logarithm
@@ -354,17 +347,28 @@ class FeatureNovelty:
         for i, x in enumerate(cut_scores):
             self.cut_log_scores_[i, : x.size] = x
             self.cut_bandwidth_[i] = _silverman(x)
-        return self
+
+    def _fit_whole_laws(self, sc: np.ndarray, scores: np.ndarray, nearest: np.ndarray,
+                        whole: np.ndarray, rng: np.random.Generator) -> None:
+        """The score's law on whole known windows (scores `sc`, rows `whole`), pooled and by
+        nearest class."""
+        pooled = _WholeLaw.fit(sc, rng)
+        self.score_shape_, self.score_scale_ = pooled.shape, pooled.scale
+        laws = [_WholeLaw.fit(scores[whole & (nearest == k)], rng)
+                if self.per_class and np.sum(whole & (nearest == k)) >= MIN_CLASS_SCORES
+                else pooled for k in range(self.classes_.size)]
+        self.class_score_shape_ = np.array([law.shape for law in laws])
+        self.class_score_scale_ = np.array([law.scale for law in laws])
+        self.class_score_law_ = np.array([law.kind for law in laws])
+        self.class_log_scores_ = np.full((len(laws), _MAX_WHOLE_POINTS), np.nan)
+        for k, law in enumerate(laws):
+            self.class_log_scores_[k, : law.points.size] = law.points
+        self.class_bandwidth_ = np.array([law.bandwidth for law in laws])
 
     def _known_logpdf(self, s: np.ndarray, b: np.ndarray, nearest: np.ndarray) -> np.ndarray:
         """``log f_known(s)`` of scores `s` with nearest class `nearest` under the law of level
         index `b` (all (n,))."""
         s = np.maximum(s, 1e-9)
-        if not hasattr(self, "class_score_law_"):  # saved before per-class laws: pooled gamma
-            k = self.classes_.size
-            self.class_score_shape_ = np.full(k, self.score_shape_)
-            self.class_score_scale_ = np.full(k, self.score_scale_)
-            self.class_score_law_ = np.full(k, "gamma")
         out = stats.gamma.logpdf(s, self.class_score_shape_[nearest],
                                  scale=self.class_score_scale_[nearest])
         whole = b == self.levels_.size - 1
@@ -391,7 +395,7 @@ class FeatureNovelty:
         nearest = np.zeros(F.shape[0], dtype=int)
         ok = np.isfinite(F).all(axis=1)
         if ok.any():
-            out[ok], nearest[ok] = self.gaussians_.score(self.scaler_.transform(F[ok]))
+            out[ok], nearest[ok] = _nearest_score(self.gaussians_, self.scaler_.transform(F[ok]))
         return out, nearest
 
     def log_ratio(self, F: np.ndarray, valid: np.ndarray | None = None, *,

@@ -74,9 +74,11 @@ from terrainest.models.eigen import (
 __all__ = [
     "ClassGaussians",
     "class_gaussians",
+    "gaussians_from_covariances",
     "regularised_covariance",
     "mahalanobis",
     "mahalanobis_to_classes",
+    "squared_mahalanobis_to_classes",
     "novelty_score",
     "trust_bound",
     "disc_radius",
@@ -158,19 +160,35 @@ def regularised_covariance(F: np.ndarray, *, shrinkage: "str | float" = "ledoit_
 
 
 def class_gaussians(F: np.ndarray, y: np.ndarray, classes: np.ndarray, *,
-                    shrinkage: "str | float" = "ledoit_wolf", ridge: float = 1e-3) -> ClassGaussians:
+                    shrinkage: "str | float" = "ledoit_wolf", ridge: float = 1e-3,
+                    identity_if_single: bool = False, symmetric: bool = True) -> ClassGaussians:
     """Mean and regularised covariance (`regularised_covariance`) of each class's features.
+
+    This is the one Gaussian class model of terrainest's novelty models (`NoveltyDetector`,
+    `terrainest.measurement.FeatureNovelty`).
 
     Parameters
     ----------
     F : ndarray, shape (n_samples, n_features)
     y : ndarray of str, shape (n_samples,)
     classes : ndarray of str, shape (n_classes,)
-        Order of the returned classes; every class needs at least 2 rows.
+        Order of the returned classes; every class needs at least 2 rows (or 1 with
+        `identity_if_single`).
+    shrinkage, ridge
+        As in `regularised_covariance`.
+    identity_if_single : bool
+        Give a class with a single row the identity covariance instead of refusing it (for
+        features already standardised, where the identity is the pooled scale).
+    symmetric : bool
+        Symmetrise the precisions (`gaussians_from_covariances`).
     """
     means, covs = [], []
     for c in classes:
         Fc = F[y == c]
+        if Fc.shape[0] == 1 and identity_if_single:
+            means.append(Fc.mean(axis=0))
+            covs.append(np.eye(F.shape[1]))
+            continue
         if Fc.shape[0] < 2:
             raise ValueError(f"class {c!r} has {Fc.shape[0]} window(s); at least 2 are needed")
         means.append(Fc.mean(axis=0))
@@ -179,7 +197,7 @@ def class_gaussians(F: np.ndarray, y: np.ndarray, classes: np.ndarray, *,
     sign, _ = np.linalg.slogdet(covs)
     if np.any(sign <= 0):
         raise ValueError("a class covariance is not positive definite; increase ridge")
-    return gaussians_from_covariances(np.stack(means), covs)
+    return gaussians_from_covariances(np.stack(means), covs, symmetric=symmetric)
 
 
 def mahalanobis(F: np.ndarray, mean: np.ndarray, precision: np.ndarray) -> np.ndarray:
@@ -188,11 +206,16 @@ def mahalanobis(F: np.ndarray, mean: np.ndarray, precision: np.ndarray) -> np.nd
     return np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", D, precision, D), 0.0))
 
 
+def squared_mahalanobis_to_classes(F: np.ndarray, gaussians: ClassGaussians) -> np.ndarray:
+    """Squared distances ``d_k^2`` of each row of F to every class, shape (n, n_classes); NaN
+    rows stay NaN."""
+    D = F[:, None, :] - gaussians.means[None]  # (n, k, p)
+    return np.einsum("nki,kij,nkj->nk", D, gaussians.precisions, D)
+
+
 def mahalanobis_to_classes(F: np.ndarray, gaussians: ClassGaussians) -> np.ndarray:
     """Distances of each row of F to every class, shape (n, n_classes); NaN rows stay NaN."""
-    D = F[:, None, :] - gaussians.means[None]  # (n, k, p)
-    q = np.einsum("nki,kij,nkj->nk", D, gaussians.precisions, D)
-    return np.sqrt(np.maximum(q, 0.0))
+    return np.sqrt(np.maximum(squared_mahalanobis_to_classes(F, gaussians), 0.0))
 
 
 def gaussian_log_densities(F: np.ndarray, gaussians: ClassGaussians,
@@ -633,10 +656,17 @@ def _legacy_params(params: dict[str, Any]) -> dict[str, Any]:
     return params
 
 
-def gaussians_from_covariances(means: np.ndarray, covariances: np.ndarray) -> ClassGaussians:
-    """`ClassGaussians` from stored means (k, p) and covariances (k, p, p)."""
+def gaussians_from_covariances(means: np.ndarray, covariances: np.ndarray, *,
+                               symmetric: bool = True) -> ClassGaussians:
+    """`ClassGaussians` from means (k, p) and covariances (k, p, p).
+
+    The inverse of a symmetric matrix is symmetric only up to rounding; with `symmetric` the
+    precisions are made exactly symmetric (``0.5 (P + P^T)``). `FeatureNovelty` keeps the
+    plain inverse, the one its score laws were calibrated with.
+    """
     covs = np.array(covariances, dtype=float)
     _, log_dets = np.linalg.slogdet(covs)
     precisions = np.linalg.inv(covs)
-    precisions = 0.5 * (precisions + precisions.transpose(0, 2, 1))
+    if symmetric:
+        precisions = 0.5 * (precisions + precisions.transpose(0, 2, 1))
     return ClassGaussians(np.array(means, dtype=float), covs, precisions, log_dets)

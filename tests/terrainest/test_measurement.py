@@ -133,15 +133,19 @@ def test_whole_window_law_is_a_kernel_density_where_the_gamma_law_does_not_fit()
     assert few.class_score_law_[0] == few.class_score_law_[1]
 
 
-def test_a_novelty_model_saved_before_per_class_laws_uses_the_pooled_gamma_law():
-    rng = np.random.default_rng(5)
-    F = np.concatenate([rng.normal(size=(300, 4)), 8.0 + rng.normal(size=(300, 4))])
-    y = np.array(["a"] * 300 + ["b"] * 300)
-    pooled = FeatureNovelty(per_class=False, random_state=0).fit(F, y)
-    old = FeatureNovelty(per_class=False, random_state=0).fit(F, y)
-    for name in ("class_score_shape_", "class_score_scale_", "class_score_law_",
-                 "class_log_scores_", "class_bandwidth_"):
-        delattr(old, name)  # as loaded from a file written by an earlier version
-    assert list(pooled.class_score_law_) == ["gamma", "gamma"]  # Gaussian classes
-    Ft = rng.normal(size=(50, 4)) * 2.0
-    np.testing.assert_allclose(old.log_ratio(Ft), pooled.log_ratio(Ft))
+def test_novelty_gaussians_are_the_shared_class_gaussians():
+    from terrainest.models.novelty import ClassGaussians, class_gaussians, regularised_covariance
+
+    rng = np.random.default_rng(2)
+    F = np.concatenate([rng.normal(size=(200, 3)), 5.0 + rng.normal(size=(200, 3))])
+    y = np.array(["a"] * 200 + ["b"] * 200)
+    model = FeatureNovelty(random_state=0).fit(F, y)
+    assert isinstance(model.gaussians_, ClassGaussians)
+    Z = model.scaler_.transform(F)
+    cov = regularised_covariance(Z[y == "a"], ridge=model.ridge)
+    np.testing.assert_array_equal(model.gaussians_.precisions[0], np.linalg.inv(cov))
+    # a class of one window gets the identity covariance, only when asked for
+    g = class_gaussians(Z[:201], y[:201], np.array(["a", "b"]), identity_if_single=True)
+    np.testing.assert_array_equal(g.covariances[1], np.eye(3))
+    with pytest.raises(ValueError, match="at least 2"):
+        class_gaussians(Z[:201], y[:201], np.array(["a", "b"]))
