@@ -295,6 +295,12 @@ class DisturbanceObserver:
     stuck_length_ : ndarray of int, shape (c,)
     """
 
+    _SAVED = ("order", "disturbance_rate", "gate_alpha", "bump_hold", "max_gated",
+              "min_stuck_length", "bump_weight", "adaptive", "scale_memory", "learn_gate",
+              "max_fit_samples", "channel_reduce", "engine", "ml_fit", "n_channels_", "mean_",
+              "std_", "ar_coef_", "process_var_", "measurement_var_", "disturbance_var_",
+              "innovation_var_", "neg_loglik_", "gate_", "stuck_length_")
+
     def __init__(self, *, order: int = 2, disturbance_rate: float = 0.01, gate_alpha: float = 1e-4,
                  bump_hold: int = 5, max_gated: int = 20, min_stuck_length: int = 10,
                  bump_weight: float = 2.0, adaptive: bool = True, scale_memory: float = 200.0,
@@ -352,6 +358,7 @@ class DisturbanceObserver:
         -------
         self
         """
+        self.__dict__.pop("_order2_cache", None)  # built from the parameters fitted here
         self._check_params()
         sigs = _as_signal_list(signals, "signals")
         c = sigs[0].shape[1]
@@ -438,9 +445,9 @@ class DisturbanceObserver:
     def _run_channel(self, j: int, y: np.ndarray, skip: np.ndarray):
         p = int(self.order)
         n = y.size
-        kf = self._make_kf(j)
         if self.engine == "scalar" and p == 2:
-            return self._run_channel_order2(j, kf, y, skip)
+            return self._run_channel_order2(j, self._order2_constants(j), y, skip)
+        kf = self._make_kf(j)
         if self.engine in ("numpy", "scalar"):
             kf = _LeanKalman(kf)
         r = float(self.measurement_var_[j])
@@ -482,20 +489,34 @@ class DisturbanceObserver:
             bump[ext[ext < n]] = True
         return bump, nis, dist
 
-    def _run_channel_order2(self, j: int, kf: KalmanFilter, y: np.ndarray, skip: np.ndarray):
+    def _order2_constants(self, j: int) -> tuple[float, ...]:
+        """Channel `j`'s order-2 filter as Python floats (F, Q, R, initial x and P, gate and
+        its truncated-variance factor), built once per channel: they depend only on the
+        fitted parameters, and a window-by-window pass would otherwise rebuild them (Lyapunov
+        solve, chi-square CDFs) for every window."""
+        cache = self.__dict__.setdefault("_order2_cache", {})
+        key = str(j)
+        if key not in cache:
+            kf = self._make_kf(j)
+            P = kf.P
+            gate = float(self.gate_[j])
+            cache[key] = (float(kf.F[0, 0]), float(kf.F[0, 1]), float(kf.Q[0, 0]),
+                        float(kf.Q[2, 2]), float(kf.R[0, 0]),
+                        *(float(v) for v in kf.x[:, 0]),
+                        float(P[0, 0]), float(P[0, 1]), float(P[0, 2]), float(P[1, 1]),
+                        float(P[1, 2]), float(P[2, 2]),
+                        gate, float(chi2.cdf(gate, 3) / chi2.cdf(gate, 1)))
+        return cache[key]
+
+    def _run_channel_order2(self, j: int, constants: tuple[float, ...], y: np.ndarray,
+                            skip: np.ndarray):
         """`_run_channel` for order 2 on Python floats: the same predict / gate / update
         equations as `_LeanKalman` with the 3x3 algebra written out (F = [[a1, a2, 0],
         [1, 0, 0], [0, 0, 1]], h = [1, 0, 1], Q = diag(q, 0, q_d))."""
         n = y.size
-        a1, a2 = float(kf.F[0, 0]), float(kf.F[0, 1])
-        q, qd, r = float(kf.Q[0, 0]), float(kf.Q[2, 2]), float(kf.R[0, 0])
-        x0, x1, x2 = (float(v) for v in kf.x[:, 0])
-        P = kf.P
-        p00, p01, p02, p11, p12, p22 = (float(P[0, 0]), float(P[0, 1]), float(P[0, 2]),
-                                        float(P[1, 1]), float(P[1, 2]), float(P[2, 2]))
-        gate = float(self.gate_[j])
+        (a1, a2, q, qd, r, x0, x1, x2, p00, p01, p02, p11, p12, p22, gate,
+         trunc) = constants
         beta = 1.0 / float(self.scale_memory)
-        trunc = float(chi2.cdf(gate, 3) / chi2.cdf(gate, 1))
         adaptive, max_gated = bool(self.adaptive), int(self.max_gated)
         lam = 1.0
         gated_run = 0
