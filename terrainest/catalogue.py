@@ -14,6 +14,7 @@ filters may use it without importing physics.
 from __future__ import annotations
 
 import math
+import reprlib
 from typing import Any, Iterable, Mapping
 
 import numpy as np
@@ -61,7 +62,8 @@ def _entry(name: str, entry: Any) -> np.ndarray:
     try:
         arr = np.array(values, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"catalogue[{name!r}] must hold numbers, got {entry!r}") from None
+        raise ValueError(f"catalogue[{name!r}] must hold numbers, got {reprlib.repr(entry)} (for a "
+                         "simulator Terrain use terrainest.physics.terrain.terrain_properties)") from None
     if arr.shape != (len(PROPERTY_NAMES),):
         raise ValueError(f"catalogue[{name!r}] must have shape ({len(PROPERTY_NAMES)},) in the order "
                          f"{list(PROPERTY_NAMES)}, got shape {arr.shape}")

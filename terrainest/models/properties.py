@@ -16,14 +16,20 @@ distances (``aggregate="mean_distance"``, which adds every window's noise, about
 (``d_1 + d_2 = M_D(n1, n2)``) it equals ``1 - eq. 8``, the interpolation weight of n1; it always
 lies in [0, 1], sums to 1 and gives the nearer class the larger weight (the seed's
 carpet = 0.84 floor + 0.16 sand).
+
+Physical properties (`estimate_physical_properties`) need the known terrains' properties from
+the user, as a catalogue or the training recordings' metadata (`terrainest.catalogue`); this
+module never looks a class name up in the simulator.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 import numpy as np
+
+from terrainest.catalogue import PROPERTY_NAMES, as_catalogue
 
 __all__ = [
     "nearest_two",
@@ -33,9 +39,9 @@ __all__ = [
     "PHYSICAL_PARAMETERS",
 ]
 
-PHYSICAL_PARAMETERS: tuple[str, ...] = ("log10_youngs_modulus", "damping", "roughness_rms")
-"""Default parameters of `estimate_physical_properties`: log10 of Young's modulus in log10(Pa),
-Hunt-Crossley damping alpha in s/m, RMS roughness in m."""
+PHYSICAL_PARAMETERS: tuple[str, ...] = PROPERTY_NAMES
+"""Default parameters of `estimate_physical_properties`: `terrainest.catalogue.PROPERTY_NAMES`
+(log10 of Young's modulus in log10(Pa), Hunt-Crossley damping alpha in s/m, RMS roughness in m)."""
 
 
 def nearest_two(distances: np.ndarray) -> tuple[int, int, float, float]:
@@ -132,28 +138,14 @@ def estimate_properties(detector: Any, X_new: Any, *, aggregate: str = "mean_fea
     return {str(classes[k1]): float(x1), str(classes[k2]): float(x2)}
 
 
-def _catalogue_value(entry: Any, parameter: str) -> float:
-    """One parameter of a catalogue entry (a Terrain or a mapping of numbers)."""
-    if parameter.startswith("log10_"):
-        return math.log10(_catalogue_value(entry, parameter[len("log10_"):]))
-    if isinstance(entry, Mapping):
-        if parameter not in entry:
-            raise ValueError(f"catalogue entry has no {parameter!r}; it has {sorted(entry)}")
-        return float(entry[parameter])
-    if not hasattr(entry, parameter):
-        raise ValueError(f"catalogue entry {entry!r} has no parameter {parameter!r}")
-    return float(getattr(entry, parameter))
-
-
-def estimate_physical_properties(detector: Any, X_new: Any, *, catalogue: Mapping[str, Any] | None = None,
-                                 parameters: Sequence[str] = PHYSICAL_PARAMETERS,
+def estimate_physical_properties(detector: Any, X_new: Any, *, catalogue: Any = None,
+                                 parameters: Sequence[str] = PROPERTY_NAMES,
                                  aggregate: str = "mean_feature") -> dict[str, Any]:
-    """Implied physical parameters of a new terrain, with an uncertainty.
+    """Implied physical properties of a new terrain, with an uncertainty.
 
-    Each parameter is the weighted combination ``v = x_1 v_1 + x_2 v_2`` of the catalogue values
+    Each property is the weighted combination ``v = x_1 v_1 + x_2 v_2`` of the catalogue values
     of the two nearest known terrains (weights of `estimate_properties`). Young's modulus spans
-    orders of magnitude, so it is combined as ``log10_youngs_modulus``; any other parameter may be
-    asked for with the ``log10_`` prefix.
+    orders of magnitude, so the catalogue holds it as ``log10_stiffness``.
 
     The standard deviation combines two parts in quadrature:
 
@@ -169,10 +161,15 @@ def estimate_physical_properties(detector: Any, X_new: Any, *, catalogue: Mappin
     detector : NoveltyDetector
         Fitted on known terrains whose names are keys of `catalogue`.
     X_new : array_like, shape (n_windows, n_channels, length)
-    catalogue : mapping name -> Terrain or mapping of parameter values, optional
-        Default `terrainest.physics.terrain.TERRAINS`.
+    catalogue : mapping or recordings
+        The known terrains' properties (`terrainest.catalogue.as_catalogue`): class name ->
+        ``{property: float}`` for every one of `terrainest.catalogue.PROPERTY_NAMES` (or three
+        numbers in that order), or the training Recordings, whose
+        ``meta["terrain_properties"]`` the simulator fills. Required: classes are never looked
+        up in the simulator's terrains by name (for simulated terrains pass
+        ``terrainest.physics.terrain.terrain_properties(TERRAINS)``).
     parameters : sequence of str
-        Parameter names (Terrain field names, optionally prefixed ``log10_``).
+        Which of `terrainest.catalogue.PROPERTY_NAMES` to estimate (default all).
     aggregate : {"mean_feature", "mean_distance"}
         As in `estimate_properties`.
 
@@ -181,23 +178,36 @@ def estimate_physical_properties(detector: Any, X_new: Any, *, catalogue: Mappin
     dict
         ``{"weights": {name: x}, parameter: {"value": v, "std": s, "nearest": v_1,
         "second": v_2}, ...}``, plain JSON values.
+
+    Raises
+    ------
+    ValueError
+        Without a catalogue, for an invalid one, an unknown parameter, or when one of the two
+        nearest terrains is not in it.
     """
     if catalogue is None:
-        from terrainest.physics.terrain import TERRAINS as catalogue  # noqa: N811
+        raise ValueError("catalogue is required: pass catalogue= with the known terrains' "
+                         "properties (a mapping class -> {property: value}, or the training "
+                         "recordings); physical properties are not known otherwise")
+    table = as_catalogue(catalogue)
+    unknown = [p for p in parameters if p not in PROPERTY_NAMES]
+    if unknown or isinstance(parameters, str):
+        raise ValueError(f"parameters must be a sequence of {list(PROPERTY_NAMES)}, got "
+                         f"{parameters!r}")
     D, Dw, classes = _distances(detector, X_new, aggregate)
     k1, k2, d1, d2 = nearest_two(D)
     names = (str(classes[k1]), str(classes[k2]))
-    missing = [n for n in names if n not in catalogue]
+    missing = [n for n in names if n not in table]
     if missing:
         raise ValueError(f"terrain(s) {missing} are not in the catalogue; pass catalogue= with "
-                         "their parameters")
+                         "their properties")
     x1, x2 = (float(v) for v in property_weights(d1, d2))
     Dv = Dw[np.isfinite(Dw).all(axis=1)]
     w1, _ = property_weights(Dv[:, k1], Dv[:, k2])
     out: dict[str, Any] = {"weights": {names[0]: x1, names[1]: x2}}
     for parameter in parameters:
-        v1 = _catalogue_value(catalogue[names[0]], parameter)
-        v2 = _catalogue_value(catalogue[names[1]], parameter)
+        i = PROPERTY_NAMES.index(parameter)
+        v1, v2 = float(table[names[0]][i]), float(table[names[1]][i])
         value = x1 * v1 + x2 * v2
         between = math.sqrt(x1 * x2) * abs(v1 - v2)
         per_window = w1 * v1 + (1 - w1) * v2

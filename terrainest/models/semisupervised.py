@@ -28,8 +28,10 @@ Workflow per unlabelled window (segment), in stream order (seed B Fig. 7):
    ``buffer_size``-th (30th) window. The class ``"{new_prefix}_{k}"`` starts with the buffered
    windows as its database and is auto-labelled with its estimated properties
    (`terrainest.models.properties`, on the buffer's mean feature vector: the two nearest
-   classes and their weights, and the implied catalogue parameters when both are catalogue
-   terrains or earlier created classes). There is one buffer: windows of two different unseen
+   classes and their weights, and the implied physical properties when both have known ones:
+   classes of the user's `catalogue`, or earlier created classes with physical properties).
+   Without a catalogue no class has physical properties (``"physical": None``); class names
+   are never looked up in the simulator's terrains. There is one buffer: windows of two different unseen
    terrains arriving interleaved do not agree and are not buffered.
 4. *Balancing* (section IV-D): a created class is provisional (recognised by distance) until
    its database holds ``n_per_class`` (N = 200) windows; then it joins the readout classes and
@@ -49,6 +51,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.exceptions import NotFittedError
 
 from terrainest._rng import as_generator
+from terrainest.catalogue import PROPERTY_NAMES, as_catalogue, plain_catalogue
 from terrainest.models._validation import check_labels, check_panel
 from terrainest.models.eigen import (
     EIGENVALUE_FLOOR,
@@ -73,12 +76,7 @@ from terrainest.models.novelty import (
     mahalanobis_to_classes,
     new_log_level,
 )
-from terrainest.models.properties import (
-    PHYSICAL_PARAMETERS,
-    _catalogue_value,
-    nearest_two,
-    property_weights,
-)
+from terrainest.models.properties import nearest_two, property_weights
 
 __all__ = ["SemiSupervisedTerrainClassifier"]
 
@@ -107,6 +105,11 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
     m_trust : float or None, default None
         Trust bound of the confident readout (``rule="seed"``), >= `m_disc`; None means
         ``1.25 m_disc``, ``np.inf`` seed B's literal rule (`NoveltyDetector`).
+    catalogue : mapping, Recordings or None, default None
+        Physical properties of the known classes (`terrainest.catalogue.as_catalogue`): class
+        name -> ``{property: float}`` over `terrainest.catalogue.PROPERTY_NAMES`, or the
+        training Recordings carrying ``meta["terrain_properties"]``. Used to auto-label created
+        classes with physical properties; None: no physical properties are estimated.
     buffer_size : int, default 30
         Buffered new windows needed to create a class (section IV-C).
     retrain_every : int, default 20
@@ -142,7 +145,11 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
         Per-class Gaussians (order of `known_classes_`) in the standardised space of
         `feature_mean_` / `feature_scale_` (fixed at `fit`).
     properties_ : dict
-        Created class name -> ``{"weights": {...}, "physical": {...}, "created_at": int}``.
+        Created class name -> ``{"weights": {...}, "physical": {...} or None, "created_at": int,
+        "n_segments": int}``; ``physical`` maps `terrainest.catalogue.PROPERTY_NAMES` to the
+        weighted properties of the two nearest classes, None when one of them has none known.
+    catalogue_ : dict of str -> ndarray, shape (3,), or None
+        The checked `catalogue` (order of `terrainest.catalogue.PROPERTY_NAMES`).
     events_ : list of dict
         ``{"event": "created" | "retrained" | "promoted", "class": ..., "segment": n}``.
     n_retrains_, n_created_, n_seen_ : int
@@ -162,11 +169,12 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
                  shrinkage: "str | float" = "ledoit_wolf", ridge: float = 1e-3, C: float = 1.0,
                  ddof: int = 1, log_eigenvalues: bool = True, rule: str = "seed",
                  distance: str = "squared", m_trust: float | None = None,
-                 random_state: Any = None) -> None:
+                 catalogue: Any = None, random_state: Any = None) -> None:
         self.m_disc = m_disc
         self.p_disc = p_disc
         self.distance = distance
         self.m_trust = m_trust
+        self.catalogue = catalogue
         self.buffer_size = buffer_size
         self.retrain_every = retrain_every
         self.n_per_class = n_per_class
@@ -227,6 +235,7 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
         y : array_like of str, shape (n_windows,)
         """
         self._check_params()
+        catalogue = as_catalogue(self.catalogue)
         X = check_panel(X, allow_nan=True)
         y = check_labels(y, X.shape[0])
         F = _panel_features(X, self.ddof, self._log_floor())
@@ -250,6 +259,7 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
         scale = allF.std(axis=0)
         self.feature_scale_ = np.where(scale > 1e-12, scale, 1.0)
         self.db_ = db
+        self.catalogue_ = catalogue
         self.readout_classes_ = classes.astype(str)
         self.known_classes_ = classes.astype(str)
         self.counts_ = {c: 0 for c in db}
@@ -469,27 +479,18 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
         self.pending_buffered_ = False
         self.events_.append({"event": "created", "class": name, "segment": int(self.n_seen_)})
 
-    def _physical(self, n1: str, n2: str, x1: float, x2: float) -> dict[str, float]:
-        """Weighted catalogue parameters of the two nearest classes ({} if one is unknown)."""
-        from terrainest.physics.terrain import TERRAINS
-
+    def _physical(self, n1: str, n2: str, x1: float, x2: float) -> dict[str, float] | None:
+        """Weighted physical properties of the two nearest classes (None if one has none)."""
         def entry(name: str) -> Any:
-            if name in TERRAINS:
-                return TERRAINS[name]
+            if self.catalogue_ is not None and name in self.catalogue_:
+                return dict(zip(PROPERTY_NAMES, self.catalogue_[name].tolist()))
             return self.properties_.get(name, {}).get("physical") or None
 
         e1, e2 = entry(n1), entry(n2)
         if e1 is None or e2 is None:
-            return {}
-        out = {}
-        for p in PHYSICAL_PARAMETERS:
-            try:
-                v1 = e1[p] if isinstance(e1, dict) else _catalogue_value(e1, p)
-                v2 = e2[p] if isinstance(e2, dict) else _catalogue_value(e2, p)
-            except (KeyError, ValueError):
-                continue
-            out[p] = float(x1 * v1 + x2 * v2)
-        return out
+            return None
+        out = {p: float(x1 * e1[p] + x2 * e2[p]) for p in PROPERTY_NAMES if p in e1 and p in e2}
+        return out or None
 
     # -- state --------------------------------------------------------------------------------
     def get_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -507,9 +508,11 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
         arrays.update(buffer=self.buffer_.copy(), pending=self.pending_.copy(),
                       feature_mean=self.feature_mean_.copy(), feature_scale=self.feature_scale_.copy(),
                       means=self.gaussians_.means.copy(), covariances=self.gaussians_.covariances.copy())
+        params = _plain_params(self.get_params())
+        params["catalogue"] = plain_catalogue(self.catalogue_)
         meta = {
             "format": STATE_FORMAT, "version": STATE_VERSION,
-            "params": _plain_params(self.get_params()), "readout": r_meta,
+            "params": params, "readout": r_meta,
             "known_classes": self.known_classes_.tolist(),
             "readout_classes": self.readout_classes_.tolist(),
             "counts": {c: int(v) for c, v in self.counts_.items()},
@@ -530,6 +533,7 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
                 f"meta is not a {STATE_FORMAT} state (format {meta.get('format')!r}, version "
                 f"{meta.get('version')!r}; expected version {STATE_VERSION})")
         obj = cls(**_legacy_params(meta["params"]))
+        obj.catalogue_ = as_catalogue(obj.catalogue)
         r_arrays = {k[len("readout_"):]: v for k, v in arrays.items() if k.startswith("readout_")}
         obj.readout_ = EigenFeatureClassifier.from_state(r_arrays, meta["readout"])
         obj.known_classes_ = np.array(meta["known_classes"], dtype=str)

@@ -133,5 +133,5 @@ def test_catalogue_module_imports_no_physics():
             imported.add(node.module)
     ours = {m for m in imported if m.startswith("terrainest")}
     assert ours == {"terrainest.recording"}
-    assert imported - ours <= {"__future__", "math", "typing", "numpy"}
+    assert imported - ours <= {"__future__", "math", "reprlib", "typing", "numpy"}
 

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import ast
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import terrainest
 from terrainest.evaluation.seed_b import panel, synthetic_whisker_recordings
 from terrainest.models.novelty import NoveltyDetector
 from terrainest.models.properties import (
@@ -15,7 +18,10 @@ from terrainest.models.properties import (
     nearest_two,
     property_weights,
 )
-from terrainest.physics.terrain import TERRAINS
+from terrainest.physics.terrain import TERRAINS, terrain_properties
+from terrainest.recording import Recording
+
+SIM = terrain_properties(TERRAINS)
 
 
 class FixedDistances:
@@ -60,11 +66,11 @@ def test_nearest_two_ignores_nan_rows_and_validates():
 def test_physical_properties_are_weighted_catalogue_values():
     D = [[1.0, 3.0, 9.0]] * 4
     det = FixedDistances(["floor", "sand", "grass"], D)
-    out = estimate_physical_properties(det, None, aggregate="mean_distance")
+    out = estimate_physical_properties(det, None, catalogue=SIM, aggregate="mean_distance")
     x1, x2 = 0.75, 0.25
     floor, sand = TERRAINS["floor"], TERRAINS["sand"]
     assert out["weights"] == pytest.approx({"floor": x1, "sand": x2})
-    e = out["log10_youngs_modulus"]
+    e = out["log10_stiffness"]
     want = x1 * math.log10(floor.youngs_modulus) + x2 * math.log10(sand.youngs_modulus)
     assert e["value"] == pytest.approx(want)
     spread = math.sqrt(x1 * x2) * abs(math.log10(floor.youngs_modulus) - math.log10(sand.youngs_modulus))
@@ -73,7 +79,7 @@ def test_physical_properties_are_weighted_catalogue_values():
     # per-window spread adds in quadrature
     D2 = [[1.0, 3.0, 9.0], [3.0, 1.2, 9.0], [1.0, 4.0, 9.0]]
     out2 = estimate_physical_properties(FixedDistances(["floor", "sand", "grass"], D2), None,
-                                          aggregate="mean_distance")
+                                        catalogue=SIM, aggregate="mean_distance")
     k1, k2, d1, d2 = nearest_two(np.array(D2))
     w, _ = property_weights(np.array(D2)[:, k1], np.array(D2)[:, k2])
     X1, X2 = property_weights(d1, d2)
@@ -85,15 +91,48 @@ def test_physical_properties_are_weighted_catalogue_values():
 
 def test_physical_properties_custom_catalogue_and_missing_terrain():
     det = FixedDistances(["a", "b"], [[1.0, 1.0]])
-    out = estimate_physical_properties(det, None, catalogue={"a": {"damping": 1.0}, "b": {"damping": 3.0}},
-                                       parameters=("damping",), aggregate="mean_distance")
+    user = {"a": {"log10_stiffness": 6.0, "damping": 1.0, "roughness_rms": 0.0},
+            "b": [8.0, 3.0, 0.002]}
+    out = estimate_physical_properties(det, None, catalogue=user, parameters=("damping",),
+                                       aggregate="mean_distance")
+    assert set(out) == {"weights", "damping"}
     assert out["damping"]["value"] == pytest.approx(2.0)
+    full = estimate_physical_properties(det, None, catalogue=user, aggregate="mean_distance")
+    assert full["log10_stiffness"]["value"] == pytest.approx(7.0)
     with pytest.raises(ValueError, match="not in the catalogue"):
-        estimate_physical_properties(det, None, aggregate="mean_distance")
+        estimate_physical_properties(det, None, catalogue={"a": user["a"]}, aggregate="mean_distance")
+    with pytest.raises(ValueError, match="parameters must be"):
+        estimate_physical_properties(det, None, catalogue=user, parameters=("log10_youngs_modulus",),
+                                     aggregate="mean_distance")
+    with pytest.raises(ValueError, match="lacks"):
+        estimate_physical_properties(det, None, catalogue={"a": {"damping": 1.0}, "b": user["b"]},
+                                     aggregate="mean_distance")
     with pytest.raises(TypeError, match="mean_distance"):
         estimate_properties(det, None)  # no features(): the mean feature cannot be formed
     with pytest.raises(ValueError, match="aggregate"):
         estimate_properties(det, None, aggregate="median")
+
+
+def test_real_floor_gets_no_simulated_properties():
+    """A real robot's classes named like simulator terrains get nothing without a catalogue."""
+    det = FixedDistances(["floor", "sand", "grass"], [[1.0, 3.0, 9.0]])
+    assert estimate_properties(det, None, aggregate="mean_distance") == {"floor": 0.75, "sand": 0.25}
+    with pytest.raises(ValueError, match="catalogue is required"):
+        estimate_physical_properties(det, None, aggregate="mean_distance")
+    real = [Recording(np.arange(5) / 10.0, np.zeros((5, 1)), ("x",), np.array([c] * 5), sample_rate=10.0)
+            for c in ("floor", "sand", "grass")]
+    with pytest.raises(ValueError, match="not in the catalogue"):
+        estimate_physical_properties(det, None, catalogue=real, aggregate="mean_distance")
+
+
+def test_physical_properties_from_the_recordings_meta():
+    det = FixedDistances(["floor", "sand", "grass"], [[1.0, 3.0, 9.0]])
+    recs = [Recording(np.arange(5) / 10.0, np.zeros((5, 1)), ("x",), np.array([c] * 5),
+                      sample_rate=10.0, meta={"terrain_properties": {c: {**SIM[c], "damping": 1.0 + k}}})
+            for k, c in enumerate(("floor", "sand", "grass"))]
+    out = estimate_physical_properties(det, None, catalogue=recs, aggregate="mean_distance")
+    assert out["damping"]["value"] == pytest.approx(0.75 * 1.0 + 0.25 * 2.0)
+    assert out["log10_stiffness"]["nearest"] == SIM["floor"]["log10_stiffness"]
 
 
 def test_on_a_fitted_detector():
@@ -115,11 +154,22 @@ def test_on_a_fitted_detector():
     assert weights[0] == pytest.approx(x1)
     per_window = estimate_properties(det, Xn, aggregate="mean_distance")
     assert sum(per_window.values()) == pytest.approx(1.0)
-    phys = estimate_physical_properties(det, Xn)
+    phys = estimate_physical_properties(det, Xn, catalogue=SIM)
     assert all(np.isfinite(phys[p]["value"]) and phys[p]["std"] >= 0 for p in
-               ("log10_youngs_modulus", "damping", "roughness_rms"))
+               ("log10_stiffness", "damping", "roughness_rms"))
 
 
 def test_rejects_a_non_detector():
     with pytest.raises(TypeError, match="NoveltyDetector"):
         estimate_properties(object(), None)
+
+
+def test_models_import_no_physics():
+    """models/properties.py and models/semisupervised.py never import the simulator."""
+    root = Path(terrainest.__file__).parent / "models"
+    for name in ("properties.py", "semisupervised.py"):
+        tree = ast.parse((root / name).read_text())
+        for node in ast.walk(tree):
+            mods = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                    else [node.module] if isinstance(node, ast.ImportFrom) else [])
+            assert not any(m and "physics" in m for m in mods), (name, mods)

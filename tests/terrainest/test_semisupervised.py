@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 
 from terrainest.evaluation.seed_b import panel, semi_supervised_stream, synthetic_whisker_recordings
+from terrainest.catalogue import PROPERTY_NAMES
 from terrainest.models.semisupervised import SemiSupervisedTerrainClassifier
+from terrainest.physics.terrain import TERRAINS, terrain_properties
+from terrainest.recording import Recording
 
 KNOWN = ("cobblestone", "brick", "grass", "sand", "floor")
 NEW = "carpet"
@@ -54,11 +57,53 @@ def test_new_stream_creates_exactly_one_class_after_30_segments(model, data):
     props = model.properties_["new_1"]
     assert sum(props["weights"].values()) == pytest.approx(1.0)
     assert set(props["weights"]) <= set(KNOWN)
-    assert set(props["physical"]) == {"log10_youngs_modulus", "damping", "roughness_rms"}
+    assert props["physical"] is None  # no catalogue: class names are not looked up anywhere
     model.partial_fit(Xn[30:100])
     assert created(model) == ["new_1"]
     assert np.mean(model.predict(Xn[100:]) == "new_1") > 0.9
     assert "new_1" in model.classes_ and "new_1" not in model.readout_classes_
+
+
+def test_real_floor_without_catalogue_gets_no_simulated_properties(data):
+    """Classes named like simulator terrains (a real robot's "floor") get no simulated values."""
+    X, y, *_, Xn = data
+    m = SemiSupervisedTerrainClassifier(**PARAMS).fit(X, y)
+    assert "floor" in m.known_classes_ and m.catalogue_ is None
+    m.partial_fit(Xn[:30])
+    assert m.properties_["new_1"]["physical"] is None
+    assert m.get_state()[1]["params"]["catalogue"] is None
+
+
+@pytest.mark.parametrize("kind", ["mapping", "recordings"])
+def test_created_class_gets_weighted_catalogue_properties(data, kind):
+    X, y, *_, Xn = data
+    # the user's own terrains: damping values unlike any of the simulator's
+    user = {c: {**v, "damping": 10.0 + k} for k, (c, v) in enumerate(terrain_properties(KNOWN).items())}
+    if kind == "recordings":
+        catalogue = [Recording(np.arange(4) / 10.0, np.zeros((4, 1)), ("x",), np.array([c] * 4),
+                               sample_rate=10.0, meta={"terrain_properties": {c: user[c]}})
+                     for c in KNOWN]
+    else:
+        catalogue = user
+    m = SemiSupervisedTerrainClassifier(**PARAMS, catalogue=catalogue).fit(X, y)
+    m.partial_fit(Xn[:30])
+    props = m.properties_["new_1"]
+    assert list(props["physical"]) == list(PROPERTY_NAMES)
+    (n1, x1), (n2, x2) = props["weights"].items()
+    for p in PROPERTY_NAMES:
+        assert props["physical"][p] == pytest.approx(x1 * user[n1][p] + x2 * user[n2][p])
+    assert props["physical"]["damping"] > 10.0
+
+
+def test_partly_known_catalogue_and_bad_catalogue(data):
+    X, y, *_, Xn = data
+    m = SemiSupervisedTerrainClassifier(**PARAMS, catalogue=terrain_properties(["sand"])).fit(X, y)
+    m.partial_fit(Xn[:30])
+    assert m.properties_["new_1"]["physical"] is None  # a neighbour without properties
+    with pytest.raises(ValueError, match="lacks"):
+        SemiSupervisedTerrainClassifier(**PARAMS, catalogue={"floor": {"damping": 1.0}}).fit(X, y)
+    with pytest.raises(ValueError, match="must hold numbers"):
+        SemiSupervisedTerrainClassifier(**PARAMS, catalogue={"floor": TERRAINS["floor"]}).fit(X, y)
 
 
 def test_new_class_is_promoted_to_the_readout_at_n_per_class(model, data):
@@ -148,6 +193,21 @@ def test_state_round_trip_keeps_the_buffer_and_continues_identically(model, data
         np.testing.assert_array_equal(a2[k], b2[k])
 
 
+def test_state_round_trip_keeps_the_catalogue(data):
+    X, y, *_, Xn = data
+    m = SemiSupervisedTerrainClassifier(**PARAMS, catalogue=terrain_properties(KNOWN)).fit(X, y)
+    arrays, meta = m.get_state()
+    meta = json.loads(json.dumps(meta))
+    assert meta["params"]["catalogue"] == terrain_properties(KNOWN)
+    clone = SemiSupervisedTerrainClassifier.from_state(arrays, meta)
+    assert clone.catalogue_.keys() == m.catalogue_.keys()
+    for c in KNOWN:
+        np.testing.assert_array_equal(clone.catalogue_[c], m.catalogue_[c])
+    for obj in (m, clone):
+        obj.partial_fit(Xn[:30])
+    assert clone.properties_ == m.properties_ and m.properties_["new_1"]["physical"] is not None
+
+
 def test_buffer_survives_a_save_load(model, data):
     *_, Xn = data
     model.partial_fit(Xn[:12])
@@ -204,6 +264,7 @@ def test_stream_protocol_function():
     res = semi_supervised_stream(train, test, m_disc=8.0, rule="distance", agree_distance=40.0,
                                  distance="mahalanobis")
     assert list(res["created"]) == ["new_1"]
+    assert set(res["created"]["new_1"]["physical"]) == set(PROPERTY_NAMES)  # the simulator's catalogue
     assert res["unknown_in_created"] > 0.8
     json.dumps(res)
 
