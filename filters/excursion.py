@@ -102,6 +102,9 @@ class ExcursionDetector:
         Gates on the standardised excursion above and below the baseline.
     """
 
+    _SAVED = ("baseline_length", "gate_alpha", "min_gate", "scale_floor", "hold_before",
+              "hold_after", "n_channels_", "scale_floor_", "upper_gate_", "lower_gate_")
+
     def __init__(self, *, baseline_length: int = 201, gate_alpha: float = 1e-4,
                  min_gate: float = 3.0, scale_floor: float = 1.0, hold_before: int = 5,
                  hold_after: int = 25) -> None:

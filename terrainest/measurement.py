@@ -249,6 +249,11 @@ class FeatureNovelty:
         ``log f_flat`` at every level.
     """
 
+    _SAVED = ("width", "look_alike", "ridge", "per_class", "random_state", "classes_",
+              "scaler_", "gaussians_", "score_shape_", "score_scale_", "class_score_shape_",
+              "class_score_scale_", "class_score_law_", "class_log_scores_", "class_bandwidth_",
+              "levels_", "new_log_density_", "cut_log_scores_", "cut_bandwidth_")
+
     def __init__(self, *, width: float = 2.0, look_alike: float = 0.5, ridge: float = 1e-3,
                  per_class: bool = True, random_state: Any = None) -> None:
         self.width = width
@@ -455,6 +460,10 @@ class SensorModel:
         (default: `FeatureNovelty`'s, 0.5).
     random_state : int, Generator or None
     """
+
+    _SAVED = ("classifier", "novelty", "min_valid", "novelty_min_valid",
+              "novelty_calibration_windows", "look_alike", "random_state", "classifier_",
+              "classes_", "n_channels_", "length_", "class_prior_", "novelty_")
 
     def __init__(self, classifier: Any, *, novelty: bool = True, min_valid: float = 0.3,
                  novelty_min_valid: float | None = None, novelty_calibration_windows: int = 600,

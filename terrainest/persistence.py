@@ -1,13 +1,26 @@
 """Safe model files: ``.npz`` (``allow_pickle=False``) plus a JSON description, no pickle.
 
-`save_model` walks a fitted estimator's attributes and stores numeric and text arrays in the
-archive and everything else (parameters, class lists, nested estimators) as JSON. `load_model`
-rebuilds the estimator from that description. Only classes on an allow-list can be rebuilt
-(terrainest's own, and the scikit-learn and filterpy classes terrainest uses), and rebuilding
-runs no code from the file: objects are created with ``cls.__new__`` and their attribute
-dictionary is filled in (frozen dataclasses such as `Terrain` go through their validating
-constructor). A format version and a SHA-256 digest over the description
-and every array make a truncated, edited or foreign file fail with a ValueError.
+A model file has an explicit schema: every class a file can hold declares the attributes it
+saves, so private helpers and caches are not file format.
+
+- terrainest's classes declare them in a class attribute ``_SAVED: tuple[str, ...]`` (on the
+  class itself: a subclass declares its own). Derived caches are left out and rebuilt on load
+  by the class's ``_restore()`` method, when it has one.
+- the scikit-learn and filterpy classes terrainest uses (`ALLOWED_CLASSES`) have their fields
+  in `FOREIGN_FIELDS` (for scikit-learn estimators: their parameters, as scikit-learn lists
+  them, plus the fitted attributes given there).
+- named tuples save their fields, frozen dataclasses (such as `Terrain`) their fields too, and
+  are rebuilt by their validating constructor.
+
+`save_model` stores numeric and text arrays in the archive and everything else (parameters,
+class lists, nested estimators) as JSON; an attribute of the schema that an object does not
+have (an unfitted estimator's learned attributes) is left out. `load_model` rebuilds the
+objects from that description: only classes on the allow-list (terrainest's own and
+`ALLOWED_CLASSES`) and only their declared attributes are accepted, and rebuilding runs no
+code from the file: an object is created with ``cls.__new__``, its declared attributes are
+set, then its ``_restore()`` runs. A format version (`MODEL_VERSION`) and a SHA-256 digest over
+the description and every array make a truncated, edited, foreign or outdated file fail with
+a ValueError.
 """
 
 from __future__ import annotations
@@ -24,21 +37,41 @@ import numpy as np
 
 from terrainest.recording import atomic_savez, read_npz
 
-__all__ = ["save_model", "load_model", "MODEL_FORMAT", "MODEL_VERSION", "ALLOWED_CLASSES"]
+__all__ = ["save_model", "load_model", "saved_fields", "MODEL_FORMAT", "MODEL_VERSION",
+           "ALLOWED_CLASSES", "FOREIGN_FIELDS"]
 
 MODEL_FORMAT = "terrainest.model"
-MODEL_VERSION = 1
+#: Version 2: every class declares its saved attributes (version 1 saved each object's whole
+#: attribute dictionary).
+MODEL_VERSION = 2
+
+_SKLEARN_COMMON = ("n_features_in_", "feature_names_in_")
+
+#: The attributes saved for the classes outside terrainest that a model file may contain
+#: (``module:qualified name``). For scikit-learn estimators these are the fitted attributes;
+#: their parameters (``_get_param_names()``, scikit-learn's own list) are saved as well.
+FOREIGN_FIELDS: dict[str, tuple[str, ...]] = {
+    "sklearn.linear_model._logistic:LogisticRegression":
+        ("classes_", "coef_", "intercept_", "n_iter_") + _SKLEARN_COMMON,
+    "sklearn.linear_model._ridge:Ridge":
+        ("coef_", "intercept_", "n_iter_", "solver_") + _SKLEARN_COMMON,
+    "sklearn.preprocessing._data:StandardScaler":
+        ("mean_", "var_", "scale_", "n_samples_seen_") + _SKLEARN_COMMON,
+    "sklearn.covariance._shrunk_covariance:LedoitWolf":
+        ("location_", "covariance_", "precision_", "shrinkage_") + _SKLEARN_COMMON,
+    "sklearn.covariance._empirical_covariance:EmpiricalCovariance":
+        ("location_", "covariance_", "precision_") + _SKLEARN_COMMON,
+    "sklearn.discriminant_analysis:LinearDiscriminantAnalysis":
+        ("classes_", "priors_", "means_", "covariance_", "explained_variance_ratio_", "scalings_",
+         "xbar_", "coef_", "intercept_", "_max_components", "_n_features_out") + _SKLEARN_COMMON,
+    "filterpy.kalman.kalman_filter:KalmanFilter":
+        ("dim_x", "dim_z", "dim_u", "x", "P", "Q", "B", "F", "H", "R", "M", "z", "K", "y", "S",
+         "SI", "_I", "_alpha_sq", "x_prior", "P_prior", "x_post", "P_post", "_log_likelihood",
+         "_likelihood", "_mahalanobis"),
+}
 
 #: Classes outside terrainest that a model file may contain (module, qualified name).
-ALLOWED_CLASSES: frozenset[str] = frozenset({
-    "sklearn.linear_model._logistic:LogisticRegression",
-    "sklearn.linear_model._ridge:Ridge",
-    "sklearn.preprocessing._data:StandardScaler",
-    "sklearn.covariance._shrunk_covariance:LedoitWolf",
-    "sklearn.covariance._empirical_covariance:EmpiricalCovariance",
-    "sklearn.discriminant_analysis:LinearDiscriminantAnalysis",
-    "filterpy.kalman.kalman_filter:KalmanFilter",
-})
+ALLOWED_CLASSES: frozenset[str] = frozenset(FOREIGN_FIELDS)
 
 _MARK = "__tn__"
 
@@ -56,6 +89,31 @@ def _class_key(cls: type) -> str:
 def _allowed(key: str) -> bool:
     module = key.split(":", 1)[0]
     return key in ALLOWED_CLASSES or module == "terrainest" or module.startswith("terrainest.")
+
+
+def saved_fields(cls: type) -> tuple[str, ...]:
+    """The attributes a model file holds for an object of class `cls`.
+
+    Its own ``_SAVED`` for a terrainest class; the parameters plus `FOREIGN_FIELDS` for an
+    allowed scikit-learn class; `FOREIGN_FIELDS` for filterpy's KalmanFilter.
+
+    Raises
+    ------
+    ValueError
+        If `cls` declares no ``_SAVED`` of its own (inheriting a base class's would drop the
+        subclass's attributes silently) or declares something other than a tuple of names.
+    """
+    key = _class_key(cls)
+    if key in FOREIGN_FIELDS:
+        params = tuple(cls._get_param_names()) if hasattr(cls, "_get_param_names") else ()
+        return params + FOREIGN_FIELDS[key]
+    fields = cls.__dict__.get("_SAVED")
+    if fields is None:
+        raise ValueError(f"class {key} declares no _SAVED (the attributes its model files hold); "
+                         f"add `_SAVED = (...)` to the class to make it savable")
+    if not isinstance(fields, tuple) or not all(isinstance(f, str) for f in fields):
+        raise ValueError(f"{key}._SAVED must be a tuple of attribute names, got {fields!r}")
+    return fields
 
 
 class _Encoder:
@@ -116,12 +174,14 @@ class _Encoder:
             fields = {f.name: self.encode(getattr(obj, f.name), f"{where}.{f.name}")
                       for f in dataclasses.fields(obj)}
             return {_MARK: "frozen", "class": key, "fields": fields}
-        if hasattr(obj, "__getstate_arrays__"):
-            state = obj.__getstate_arrays__()
-        elif hasattr(obj, "__dict__"):
-            state = {k: v for k, v in vars(obj).items() if k not in _FUNCTION_ATTRS.get(key, {})}
-        else:
+        try:
+            fields = saved_fields(cls)
+        except ValueError as exc:
+            raise ValueError(f"cannot save {where}: {exc}") from None
+        if not hasattr(obj, "__dict__"):
             raise TypeError(f"cannot save {where}: {key} has no attribute dictionary")
+        attrs = vars(obj)
+        state = {k: attrs[k] for k in fields if k in attrs}
         return {_MARK: "object", "class": key,
                 "state": {k: self.encode(v, f"{where}.{k}") for k, v in state.items()}}
 
@@ -170,19 +230,34 @@ class _Decoder:
             if not (issubclass(cls, tuple) and hasattr(cls, "_fields")):
                 raise ValueError(f"model file names {node['class']!r} as a named tuple, which it is not")
             return cls(**{k: self.decode(v) for k, v in node["fields"].items()})
-        if kind in ("object", "frozen"):
+        if kind == "frozen":
             cls = self._resolve(node["class"])
-            if kind == "frozen":
-                return cls(**{k: self.decode(v) for k, v in node["fields"].items()})
-            obj = cls.__new__(cls)
-            state = {k: self.decode(v) for k, v in node["state"].items()}
-            state.update(_FUNCTION_ATTRS.get(node["class"], {}))
-            if hasattr(cls, "__setstate_arrays__"):
-                obj.__setstate_arrays__(state)
-            else:
-                obj.__dict__.update(state)
-            return obj
+            if not (dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen):
+                raise ValueError(f"model file names {node['class']!r} as a frozen dataclass, "
+                                 "which it is not")
+            return cls(**{k: self.decode(v) for k, v in node["fields"].items()})
+        if kind == "object":
+            return self._object(node)
         raise ValueError(f"unknown entry kind {kind!r} in model file")
+
+    def _object(self, node: dict) -> Any:
+        """An object of an allowed class from its declared attributes, then its ``_restore()``."""
+        cls = self._resolve(node["class"])
+        try:
+            fields = set(saved_fields(cls))
+        except ValueError as exc:
+            raise ValueError(f"model file holds an object terrainest does not load: {exc}") from None
+        unknown = sorted(set(node["state"]) - fields)
+        if unknown:
+            raise ValueError(f"model file gives {node['class']} attributes {unknown} that the class "
+                             "does not save; the file was not written by this terrainest")
+        obj = cls.__new__(cls)
+        obj.__dict__.update({k: self.decode(v) for k, v in node["state"].items()})
+        obj.__dict__.update(_FUNCTION_ATTRS.get(node["class"], {}))
+        restore = getattr(cls, "_restore", None)
+        if callable(restore):
+            obj._restore()
+        return obj
 
     @staticmethod
     def _resolve(key: str) -> type:
@@ -218,6 +293,8 @@ def save_model(model: Any, path: "str | os.PathLike") -> Path:
     ------
     TypeError
         If the model holds an object that cannot be stored safely (the message says where).
+    ValueError
+        If the model holds an object of a terrainest class that declares no ``_SAVED``.
     """
     enc = _Encoder()
     tree = enc.encode(model, "model")
@@ -243,7 +320,9 @@ def load_model(path: "str | os.PathLike") -> Any:
         If `path` does not exist.
     ValueError
         If the file is not a terrainest model, is truncated or corrupted, was edited (digest
-        mismatch), has another format version, or names a class terrainest does not load.
+        mismatch), has another format version (a file of an older terrainest must be refitted
+        and saved again), names a class terrainest does not load, or gives a class
+        attributes it does not declare.
     """
     path = Path(path)
     data = read_npz(path, "model file")
@@ -257,9 +336,14 @@ def load_model(path: "str | os.PathLike") -> Any:
     arrays = {k: v for k, v in data.items() if k not in ("__header__", "__model__")}
     if not isinstance(header, dict) or header.get("format") != MODEL_FORMAT:
         raise ValueError(f"{path} is not a terrainest model file (foreign format)")
-    if header.get("version") != MODEL_VERSION:
-        raise ValueError(f"{path} has model format version {header.get('version')}; this "
-                         f"terrainest reads version {MODEL_VERSION}")
+    version = header.get("version")
+    if isinstance(version, int) and not isinstance(version, bool) and version < MODEL_VERSION:
+        raise ValueError(f"{path} was written by an older terrainest (model format version "
+                         f"{version}; this one reads version {MODEL_VERSION}): refit the model "
+                         "and save it again")
+    if version != MODEL_VERSION:
+        raise ValueError(f"{path} has model format version {version!r}; this terrainest reads "
+                         f"version {MODEL_VERSION} (a newer terrainest may have written it)")
     if header.get("sha256") != _digest(tree_text, arrays):
         raise ValueError(f"{path} failed its integrity check: the file was changed or damaged")
     try:

@@ -146,6 +146,9 @@ class StdDevClassifier(_IntervalClassifier):
         and the intervals' half-widths (units of the channel).
     """
 
+    _SAVED = ("channel", "n_sd", "classes_", "n_features_in_", "counts_", "means_", "stds_",
+              "half_widths_")
+
     def __init__(self, *, channel=0, n_sd=1.0):
         self.channel = channel
         self.n_sd = n_sd
@@ -185,6 +188,10 @@ class MetrologyClassifier(_IntervalClassifier):
     half_widths_ : ndarray, shape (n_classes,)
         ``U_k``.
     """
+
+    _SAVED = ("channel", "confidence", "type_b", "classes_", "n_features_in_", "counts_",
+              "means_", "stds_", "type_a_", "effective_dof_", "coverage_factors_",
+              "combined_uncertainty_", "half_widths_")
 
     def __init__(self, *, channel=0, confidence=0.95, type_b=0.0):
         self.channel = channel

@@ -269,6 +269,10 @@ class EigenFeatureClassifier(ClassifierMixin, BaseEstimator):
     per-window cost small (see `window_pipeline_benchmark`).
     """
 
+    _SAVED = ("C", "standardize", "max_iter", "ddof", "log_eigenvalues", "random_state",
+              "n_channels_", "n_features_", "classes_", "coef_", "intercept_", "feature_mean_",
+              "feature_scale_", "n_iter_")
+
     def __init__(self, *, C: float = 1.0, standardize: bool = True, max_iter: int = 1000,
                  ddof: int = 1, log_eigenvalues: bool = False, random_state: Any = None) -> None:
         self.C = C

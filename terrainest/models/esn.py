@@ -189,6 +189,14 @@ class EchoStateClassifier(ClassifierMixin, BaseEstimator):
     classification persists through it, as in seed A Fig. 4.
     """
 
+    _SAVED = ("n_reservoir", "spectral_radius", "leak_rate", "bias", "input_sparsity",
+              "internal_sparsity", "input_scaling", "forgetting", "beta", "lowpass", "readout",
+              "solver", "warmup", "shuffle", "random_state", "classes_", "input_weights_",
+              "reservoir_weights_", "n_features_in_", "input_mean_", "input_scale_", "levels_",
+              "readout_weights_", "class_prior_", "decision_means_", "decision_covariance_",
+              # online training state: `partial_fit` continues from it
+              "_rng_order", "_rls", "_gram", "_cross", "_count", "_dsum", "_dsq")
+
     def __init__(self, *, n_reservoir=50, spectral_radius=0.5, leak_rate=0.9, bias=0.001,
                  input_sparsity=0.2, internal_sparsity=0.5, input_scaling=1.0, forgetting=0.99,
                  beta=1e-4, lowpass=(0.05, 0.95), readout="level", solver="rls", warmup=0.25,
@@ -208,6 +216,12 @@ class EchoStateClassifier(ClassifierMixin, BaseEstimator):
         self.warmup = warmup
         self.shuffle = shuffle
         self.random_state = random_state
+
+    def _restore(self) -> None:
+        """Rebuild the reservoir parameters from the saved weights (after `load_model`)."""
+        if hasattr(self, "input_weights_"):
+            self._params = ReservoirParams(self.input_weights_, self.reservoir_weights_,
+                                           float(self.bias), float(self.leak_rate))
 
     # ------------------------------------------------------------------ checks
     def _check_params(self) -> None:

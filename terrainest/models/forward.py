@@ -27,7 +27,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from terrainest._rng import as_generator
 from terrainest.models._validation import check_labels, check_panel
 from terrainest.models.esn import UNKNOWN, fill_missing, reservoir_features
-from terrainest.models.reservoir import make_reservoir
+from terrainest.models.reservoir import ReservoirParams, make_reservoir
 from terrainest.models.rls import RLS
 
 __all__ = ["ForwardModelDetector"]
@@ -73,6 +73,13 @@ class ForwardModelDetector(ClassifierMixin, BaseEstimator):
     log-likelihoods are overconfident; the terrain filter bounds each window's influence.
     """
 
+    _SAVED = ("input_channel", "target_channel", "n_reservoir", "spectral_radius", "leak_rate",
+              "bias", "input_sparsity", "internal_sparsity", "input_scaling", "forgetting", "beta",
+              "warmup", "novelty_quantile", "random_state", "classes_", "input_weights_",
+              "reservoir_weights_", "n_features_in_", "input_mean_", "target_mean_",
+              "input_scale_", "target_scale_", "readout_weights_", "residual_variance_",
+              "class_prior_", "novelty_threshold_")
+
     def __init__(self, *, input_channel=0, target_channel=1, n_reservoir=50, spectral_radius=0.5,
                  leak_rate=0.9, bias=0.001, input_sparsity=0.2, internal_sparsity=0.5, input_scaling=1.0,
                  forgetting=0.99, beta=1e-4, warmup=0.25, novelty_quantile=0.99, random_state=None):
@@ -90,6 +97,12 @@ class ForwardModelDetector(ClassifierMixin, BaseEstimator):
         self.warmup = warmup
         self.novelty_quantile = novelty_quantile
         self.random_state = random_state
+
+    def _restore(self) -> None:
+        """Rebuild the reservoir parameters from the saved weights (after `load_model`)."""
+        if hasattr(self, "input_weights_"):
+            self._params = ReservoirParams(self.input_weights_, self.reservoir_weights_,
+                                           float(self.bias), float(self.leak_rate))
 
     def _check_channels(self, n_channels: int) -> None:
         for name in ("input_channel", "target_channel"):

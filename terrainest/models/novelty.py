@@ -454,6 +454,11 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
     scale, one column per known class and a last column for "new".
     """
 
+    _SAVED = ("m_disc", "p_disc", "distance", "m_trust", "shrinkage", "ridge", "C", "ddof",
+              "log_eigenvalues", "rule", "random_state", "readout_", "classes_", "n_channels_",
+              "gaussians_", "radius_", "m_trust_", "new_log_level_", "new_tail_probability_",
+              "offset_")
+
     def __init__(self, *, m_disc: float = 17.0, p_disc: float = 0.7,
                  shrinkage: "str | float" = "ledoit_wolf", ridge: float = 1e-3, C: float = 1.0,
                  ddof: int = 1, log_eigenvalues: bool = True, rule: str = "seed",
@@ -633,7 +638,7 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
     @classmethod
     def from_state(cls, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> "NoveltyDetector":
         """Rebuild a fitted detector from `get_state` output."""
-        obj = cls(**_legacy_params(meta["params"]))
+        obj = cls(**meta["params"])
         r_arrays = {k[len("readout_"):]: v for k, v in arrays.items() if k.startswith("readout_")}
         obj.readout_ = EigenFeatureClassifier.from_state(r_arrays, meta["readout"])
         obj.classes_ = obj.readout_.classes_
@@ -647,7 +652,8 @@ def _legacy_params(params: dict[str, Any]) -> dict[str, Any]:
     """Parameters of a stored state; states written before `distance` existed keep their meaning.
 
     Those compared ``min_k d_k`` with ``m_disc`` and trusted every confident readout, so they
-    load as ``distance="mahalanobis"``, ``m_trust=inf``.
+    load as ``distance="mahalanobis"``, ``m_trust=inf``. No longer used here; kept only while
+    `terrainest.models.semisupervised` imports it (to be removed with that import).
     """
     params = dict(params)
     if "distance" not in params:

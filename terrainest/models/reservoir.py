@@ -204,6 +204,8 @@ class Reservoir:
         Fixed weights (see `make_reservoir`).
     """
 
+    _SAVED = ("params", "state")
+
     def __init__(self, params: ReservoirParams):
         self.params = params
         self.state = np.zeros(params.reservoir_weights.shape[0])

@@ -202,6 +202,9 @@ class RLS:
         Steps at which the wind-up guard suspended forgetting.
     """
 
+    # ``_trQ`` (always the trace of ``_Q`` between runs) is rebuilt by `_restore`
+    _SAVED = ("forgetting", "max_trace", "n_skipped", "n_capped", "_Q", "_W", "_scale")
+
     def __init__(self, n_features: int, n_outputs: int = 1, *, forgetting: float = 0.99, beta: float = 1e-4,
                  max_trace: float | None = None):
         self.forgetting = _check_forgetting(forgetting)
@@ -214,6 +217,10 @@ class RLS:
         self.forgetting = _check_forgetting(forgetting)
         self._load(state)
         return self
+
+    def _restore(self) -> None:
+        """Rebuild the cached trace of ``Q`` (after `load_model`)."""
+        self._trQ = float(np.trace(self._Q))
 
     def _load(self, state: RLSState) -> None:
         P, W, max_trace = state

@@ -102,6 +102,9 @@ class SpectralFeatureClassifier(ClassifierMixin, BaseEstimator):
         Fraction of training windows per class (to turn posteriors into likelihoods).
     """
 
+    _SAVED = ("n_bands", "correlations", "C", "max_iter", "classes_", "n_channels_", "length_",
+              "scaler_", "readout_", "class_prior_")
+
     def __init__(self, *, n_bands: int = 24, correlations: bool = True, C: float = 0.1,
                  max_iter: int = 3000) -> None:
         self.n_bands = n_bands

@@ -203,18 +203,6 @@ def test_state_round_trip(detector, data):
     np.testing.assert_array_equal(clone.log_likelihoods(Xa), detector.log_likelihoods(Xa))
 
 
-def test_state_without_distance_keeps_its_old_meaning(data):
-    X, y, Xk, _, Xn = data
-    old = NoveltyDetector(m_disc=4.0, distance="mahalanobis", m_trust=np.inf, random_state=0).fit(X, y)
-    arrays, meta = old.get_state()
-    meta = json.loads(json.dumps(meta))
-    del meta["params"]["distance"], meta["params"]["m_trust"]  # a state written before them
-    clone = NoveltyDetector.from_state(arrays, meta)
-    assert clone.distance == "mahalanobis" and clone.m_trust_ == np.inf
-    Xa = np.concatenate([Xk, Xn])
-    np.testing.assert_array_equal(clone.decision_function(Xa), old.decision_function(Xa))
-
-
 @pytest.mark.parametrize("params, match", [
     ({"m_disc": 0.0}, "m_disc"), ({"m_disc": -1.0}, "m_disc"), ({"m_disc": np.inf}, "m_disc"),
     ({"p_disc": 0.0}, "p_disc"), ({"p_disc": 1.0}, "p_disc"), ({"p_disc": 1.5}, "p_disc"),
