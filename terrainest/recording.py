@@ -18,7 +18,7 @@ import hashlib
 import json
 import math
 import os
-import tempfile
+import secrets
 import zipfile
 from collections import Counter
 from pathlib import Path
@@ -61,6 +61,102 @@ def _readonly(array: np.ndarray) -> np.ndarray:
     array = np.array(array, copy=True)
     array.setflags(write=False)
     return array
+
+
+def _check_times(t: Any) -> np.ndarray:
+    """`t` as a float array (n,) with n >= 1, finite and strictly increasing, or ValueError."""
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1:
+        raise ValueError(f"t must be one-dimensional (n,), got shape {t.shape}")
+    if t.shape[0] == 0:
+        raise ValueError("a recording needs at least one sample; t is empty")
+    if not np.all(np.isfinite(t)):
+        bad = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise ValueError(f"t must be finite; t[{bad}] = {t[bad]}")
+    if t.shape[0] > 1:
+        dt = np.diff(t)
+        if np.any(dt <= 0):
+            bad = int(np.flatnonzero(dt <= 0)[0])
+            raise ValueError(
+                f"t must be strictly increasing; t[{bad + 1}] = {t[bad + 1]} "
+                f"follows t[{bad}] = {t[bad]}"
+            )
+    return t
+
+
+def _check_signals(signals: Any, n: int) -> np.ndarray:
+    """`signals` as a float array (n, n_channels) without infinities (NaN allowed)."""
+    signals = np.asarray(signals, dtype=float)
+    if signals.ndim == 1:
+        signals = signals[:, None]
+    if signals.ndim != 2 or signals.shape[0] != n:
+        raise ValueError(
+            f"signals must have shape (n, n_channels) with n = len(t) = {n}, "
+            f"got shape {signals.shape}"
+        )
+    if np.any(np.isinf(signals)):
+        row, col = np.argwhere(np.isinf(signals))[0]
+        raise ValueError(
+            f"signals must not be infinite (use NaN for a lost sample); "
+            f"signals[{row}, {col}] = {signals[row, col]}"
+        )
+    return signals
+
+
+def _check_channels(channels: Sequence[str] | str, n_columns: int) -> tuple[str, ...]:
+    """`channels` as a tuple of `n_columns` unique non-empty names."""
+    if isinstance(channels, str):
+        channels = (channels,)
+    channels = tuple(channels)
+    if not all(isinstance(c, str) and c for c in channels):
+        raise ValueError(f"channels must be non-empty strings, got {channels!r}")
+    if len(channels) != n_columns:
+        raise ValueError(f"got {len(channels)} channel names for {n_columns} signal columns")
+    if len(set(channels)) != len(channels):
+        dup = [c for c, k in Counter(channels).items() if k > 1]
+        raise ValueError(f"channel names must be unique; repeated: {dup}")
+    return channels
+
+
+def _check_labels(labels: Any, n: int) -> np.ndarray:
+    """`labels` as a unicode array (n,); None gives ``""`` (unknown) and a scalar is repeated."""
+    if labels is None:
+        return np.full(n, "", dtype="<U1")
+    labels = np.asarray(labels)
+    if labels.ndim == 0:
+        labels = np.full(n, str(labels))
+    if labels.shape != (n,):
+        raise ValueError(f"labels must have shape ({n},), got {labels.shape}")
+    if labels.dtype.kind != "U":
+        if labels.dtype.kind == "O" and all(isinstance(v, str) for v in labels):
+            labels = labels.astype(str)
+        else:
+            raise ValueError(
+                f"labels must be strings (terrain names, '' for unknown), "
+                f"got dtype {labels.dtype}"
+            )
+    return labels
+
+
+def _check_sample_rate(sample_rate: Any, t: np.ndarray) -> float:
+    """`sample_rate` in Hz as a positive finite float; None infers ``1 / median(diff(t))``
+    (1 Hz for a single sample)."""
+    if sample_rate is None:
+        spacing = float(np.median(np.diff(t))) if t.shape[0] > 1 else 1.0
+        with np.errstate(over="ignore", divide="ignore"):
+            sample_rate = 1.0 / spacing
+        if not math.isfinite(sample_rate):
+            raise ValueError(f"the time steps are too small (median spacing {spacing:.3g} s) "
+                             "to infer a sample rate; give t in seconds or pass sample_rate")
+    try:
+        if isinstance(sample_rate, (str, bytes, bool)):
+            raise TypeError
+        sample_rate = float(sample_rate)
+    except (TypeError, ValueError):
+        raise ValueError(f"sample_rate must be a number in Hz, got {sample_rate!r}") from None
+    if not (math.isfinite(sample_rate) and sample_rate > 0):
+        raise ValueError(f"sample_rate must be positive and finite, got {sample_rate}")
+    return sample_rate
 
 
 class Recording:
@@ -109,80 +205,11 @@ class Recording:
         sample_rate: float | None = None,
         meta: Mapping[str, Any] | None = None,
     ) -> None:
-        t = np.asarray(t, dtype=float)
-        if t.ndim != 1:
-            raise ValueError(f"t must be one-dimensional (n,), got shape {t.shape}")
-        n = t.shape[0]
-        if n == 0:
-            raise ValueError("a recording needs at least one sample; t is empty")
-        if not np.all(np.isfinite(t)):
-            bad = int(np.flatnonzero(~np.isfinite(t))[0])
-            raise ValueError(f"t must be finite; t[{bad}] = {t[bad]}")
-        if n > 1:
-            dt = np.diff(t)
-            if np.any(dt <= 0):
-                bad = int(np.flatnonzero(dt <= 0)[0])
-                raise ValueError(
-                    f"t must be strictly increasing; t[{bad + 1}] = {t[bad + 1]} "
-                    f"follows t[{bad}] = {t[bad]}"
-                )
-        signals = np.asarray(signals, dtype=float)
-        if signals.ndim == 1:
-            signals = signals[:, None]
-        if signals.ndim != 2 or signals.shape[0] != n:
-            raise ValueError(
-                f"signals must have shape (n, n_channels) with n = len(t) = {n}, "
-                f"got shape {signals.shape}"
-            )
-        if np.any(np.isinf(signals)):
-            row, col = np.argwhere(np.isinf(signals))[0]
-            raise ValueError(
-                f"signals must not be infinite (use NaN for a lost sample); "
-                f"signals[{row}, {col}] = {signals[row, col]}"
-            )
-        if isinstance(channels, str):
-            channels = (channels,)
-        channels = tuple(channels)
-        if not all(isinstance(c, str) and c for c in channels):
-            raise ValueError(f"channels must be non-empty strings, got {channels!r}")
-        if len(channels) != signals.shape[1]:
-            raise ValueError(
-                f"got {len(channels)} channel names for {signals.shape[1]} signal columns"
-            )
-        if len(set(channels)) != len(channels):
-            dup = [c for c, k in Counter(channels).items() if k > 1]
-            raise ValueError(f"channel names must be unique; repeated: {dup}")
-        if labels is None:
-            labels = np.full(n, "", dtype="<U1")
-        else:
-            labels = np.asarray(labels)
-            if labels.ndim == 0:
-                labels = np.full(n, str(labels))
-            if labels.shape != (n,):
-                raise ValueError(f"labels must have shape ({n},), got {labels.shape}")
-            if labels.dtype.kind != "U":
-                if labels.dtype.kind == "O" and all(isinstance(v, str) for v in labels):
-                    labels = labels.astype(str)
-                else:
-                    raise ValueError(
-                        f"labels must be strings (terrain names, '' for unknown), "
-                        f"got dtype {labels.dtype}"
-                    )
-        if sample_rate is None:
-            spacing = float(np.median(np.diff(t))) if n > 1 else 1.0
-            with np.errstate(over="ignore", divide="ignore"):
-                sample_rate = 1.0 / spacing
-            if not math.isfinite(sample_rate):
-                raise ValueError(f"the time steps are too small (median spacing {spacing:.3g} s) "
-                                 "to infer a sample rate; give t in seconds or pass sample_rate")
-        try:
-            if isinstance(sample_rate, (str, bytes, bool)):
-                raise TypeError
-            sample_rate = float(sample_rate)
-        except (TypeError, ValueError):
-            raise ValueError(f"sample_rate must be a number in Hz, got {sample_rate!r}") from None
-        if not (math.isfinite(sample_rate) and sample_rate > 0):
-            raise ValueError(f"sample_rate must be positive and finite, got {sample_rate}")
+        t = _check_times(t)
+        signals = _check_signals(signals, t.shape[0])
+        channels = _check_channels(channels, signals.shape[1])
+        labels = _check_labels(labels, t.shape[0])
+        sample_rate = _check_sample_rate(sample_rate, t)
         self._t = _readonly(t)
         self._signals = _readonly(signals)
         self._channels = channels
@@ -415,15 +442,29 @@ def _write_npz(fh: Any, arrays: Mapping[str, np.ndarray]) -> None:
                 np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
 
 
+def _create_temporary(path: Path) -> tuple[int, Path]:
+    """Open a new hidden file next to `path` for writing; its mode is ``0o666`` less the umask
+    (`tempfile.mkstemp` would give ``0o600`` whatever the umask)."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    for _ in range(100):
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(8)}.tmp")
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"could not create a temporary file next to {path}")
+
+
 def atomic_savez(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> None:
     """Write `arrays` to the ``.npz`` file `path` through a temporary file and a rename.
 
     The archive's bytes depend only on the arrays (fixed time stamps), so identical data give
-    byte-identical files."""
+    byte-identical files. The file's permissions follow the process umask, as for `open`
+    (``0o644`` under the usual umask ``0o022``)."""
     path = Path(path)
     if not path.parent.exists():
         raise ValueError(f"cannot write {path}: folder {path.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = _create_temporary(path)
     try:
         with os.fdopen(fd, "wb") as fh:
             _write_npz(fh, arrays)

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import json
+import os
+import stat
 import zipfile
 
 import numpy as np
 import pytest
 
 from terrainest import Recording, load_recording
+from terrainest.recording import atomic_savez
 
 
 def make(n=10, c=2, labels=None, meta=None):
@@ -199,3 +202,42 @@ def test_equal_recordings_give_byte_identical_files(tmp_path):
     time.sleep(1.1)  # zip time stamps have a 2 s resolution; ours are fixed
     b = rec.save(tmp_path / "b.npz").read_bytes()
     assert a == b
+
+
+@pytest.mark.skipif(os.name != "posix", reason="file modes and the umask are POSIX")
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_saved_files_follow_the_umask(tmp_path, umask, mode):
+    old = os.umask(umask)
+    try:
+        path = make().save(tmp_path / "r.npz")
+        atomic_savez(tmp_path / "a.npz", {"x": np.zeros(2)})
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == mode
+    assert stat.S_IMODE((tmp_path / "a.npz").stat().st_mode) == mode
+
+
+def test_a_failed_save_leaves_no_temporary(tmp_path, monkeypatch):
+    import terrainest.recording as recording
+
+    def broken(fh, arrays):
+        fh.write(b"half")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(recording, "_write_npz", broken)
+    with pytest.raises(OSError, match="disk full"):
+        make().save(tmp_path / "r.npz")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_scalar_and_object_labels_and_inferred_rate():
+    rec = Recording(np.array([0.0, 0.5, 1.0]), np.zeros(3), "x", "sand")
+    assert rec.labels.tolist() == ["sand"] * 3 and rec.channels == ("x",)
+    assert rec.sample_rate == 2.0
+    obj = Recording(np.arange(2.0), np.zeros(2), ("x",), np.array(["a", "b"], dtype=object))
+    assert obj.labels.dtype.kind == "U"
+    assert Recording(np.zeros(1), np.zeros(1), ("x",)).sample_rate == 1.0
+    with pytest.raises(ValueError, match="too small"):
+        Recording(np.array([0.0, 1e-320, 2e-320]), np.zeros(3), ("x",))
+    with pytest.raises(ValueError, match="number in Hz"):
+        Recording(np.arange(2.0), np.zeros(2), ("x",), sample_rate="100")
