@@ -1,8 +1,10 @@
 """The ``terrainest`` command line.
 
 Every subcommand has ``--help``; those that print results accept ``--json`` for machines.
-Errors in the user's input (an unknown terrain, a file that is not a recording) exit with
-status 2 and a one-line message, never a traceback.
+Errors in the user's input (an unknown terrain, a file that is not a recording, an option the
+chosen protocol does not take: `USER_ERRORS`) exit with status 2 and a one-line message; any
+other error is a bug and shows its traceback. ``--debug`` shows the traceback of every error.
+Output cut short by its reader (``terrainest terrains --json | head -1``) ends quietly.
 """
 
 from __future__ import annotations
@@ -16,7 +18,11 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "USER_ERRORS"]
+
+#: The errors that are the user's (bad input, missing or unreadable files): reported in one line.
+USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, FileNotFoundError, IsADirectoryError,
+                                                NotADirectoryError, PermissionError, FileExistsError)
 
 
 def _fmt(value: Any) -> str:
@@ -67,9 +73,8 @@ def _cmd_terrains(args: argparse.Namespace) -> int:
 def summarise_recording(rec: Any) -> dict[str, Any]:
     """A plain-JSON summary of a recording (duration, channels, rate, labels, NaN runs)."""
     lost = np.isnan(rec.signals).any(axis=1)
-    from terrainest.recording import true_runs
-
-    runs = true_runs(lost)
+    edges = np.diff(np.concatenate([[0], lost.astype(np.int8), [0]]))
+    runs = list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
     labels, counts = np.unique(rec.labels, return_counts=True)
     with np.errstate(all="ignore"):
         stats = {
@@ -97,15 +102,71 @@ def summarise_recording(rec: Any) -> dict[str, Any]:
     }
 
 
-def _cmd_inspect(args: argparse.Namespace) -> int:
-    from terrainest.csvlog import read_csv
+def summarise_model(model: Any) -> dict[str, Any]:
+    """A plain-JSON summary of a model read by `load_model`: its class, classes and sensors.
+
+    For a `TerrainEstimator`: the sensors with their channels and sample rates, the window and
+    hop in s; for a single measurement model: its classes (and the number of input channels).
+    """
+    def plain(v: Any) -> Any:
+        return v.item() if isinstance(v, np.generic) else v
+
+    summary: dict[str, Any] = {"kind": "model", "class": type(model).__name__,
+                               "fitted": hasattr(model, "classes_"),
+                               "classes": [str(c) for c in getattr(model, "classes_", ())]}
+    if hasattr(model, "sensor_names_"):
+        channels = getattr(model, "channels_", {})
+        rates = getattr(model, "sample_rates_", {})
+        summary["sensors"] = {s: {"channels": list(channels.get(s, ())),
+                                  "sample_rate_hz": plain(rates.get(s))}
+                              for s in model.sensor_names_}
+        summary["window_s"] = plain(getattr(model, "window", None))
+        summary["hop_s"] = plain(getattr(model, "hop_seconds", None))
+    elif hasattr(model, "n_features_in_"):
+        summary["n_channels"] = plain(model.n_features_in_)
+    return summary
+
+
+def _load_npz(path: Path) -> tuple[str, Any]:
+    """("recording", Recording) or ("model", model) for an .npz file; ValueError for neither."""
+    from terrainest.persistence import load_model
     from terrainest.recording import load_recording
 
+    try:
+        return "recording", load_recording(path)
+    except ValueError as not_recording:
+        try:
+            return "model", load_model(path)
+        except ValueError as not_model:
+            raise ValueError(f"{not_recording}; as a model file: {not_model}") from None
+
+
+def _print_model(path: Path, summary: dict[str, Any]) -> None:
+    print(f"{path}: model file ({summary['class']}{'' if summary['fitted'] else ', not fitted'})")
+    print(f"  classes    {', '.join(summary['classes']) or '-'}")
+    for s, info in summary.get("sensors", {}).items():
+        print(f"  sensor     {s}: {', '.join(info['channels'])} at {_fmt(info['sample_rate_hz'])} Hz")
+    if "window_s" in summary:
+        print(f"  windows    {_fmt(summary['window_s'])} s every {_fmt(summary['hop_s'])} s")
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from terrainest.csvlog import read_csv
+
     path = Path(args.file)
+    if not path.exists():
+        raise FileNotFoundError(f"no such file: {path}")
     if path.suffix.lower() == ".csv":
-        rec = read_csv(path, time=args.time)
+        kind, rec = "recording", read_csv(path, time=args.time)
     else:
-        rec = load_recording(path)
+        kind, rec = _load_npz(path)
+    if kind == "model":
+        summary = summarise_model(rec)
+        if args.json:
+            print(json.dumps(summary, indent=2))
+        else:
+            _print_model(path, summary)
+        return 0
     summary = summarise_recording(rec)
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -281,39 +342,55 @@ PROTOCOLS = {
 }
 
 
+#: The options of ``terrainest evaluate`` passed on to a protocol's ``run``: option -> keyword.
+EVALUATE_OPTIONS = {"--seed": "seed", "--data": "data", "--model": "model", "--quick": "quick",
+                    "--train-seconds": "train_seconds", "--train-recordings": "train_recordings"}
+
+
+def _protocol_kwargs(args: argparse.Namespace, run: Callable[..., Any]) -> dict[str, Any]:
+    """The keywords of `run` for the options the user gave; ValueError for one it does not take.
+
+    An option counts as given when it differs from its unset default (None, or False for a
+    flag); every given option must be a keyword of the protocol's `run`, so none is dropped.
+    """
+    import inspect
+
+    params = inspect.signature(run).parameters
+    takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+    accepted = sorted(opt for opt, key in EVALUATE_OPTIONS.items() if key in params)
+    kwargs: dict[str, Any] = {}
+    for option, key in EVALUATE_OPTIONS.items():
+        value = getattr(args, key)
+        if value is None or value is False:
+            continue
+        if key not in params and not takes_any:
+            raise ValueError(f"protocol {args.protocol!r} does not take {option}; it takes "
+                             f"{', '.join(accepted) or 'no options'}")
+        kwargs[key] = value
+    options = {key: opt for opt, key in EVALUATE_OPTIONS.items()}
+    for key, p in params.items():
+        if p.kind is p.KEYWORD_ONLY and p.default is p.empty and key not in kwargs:
+            raise ValueError(f"protocol {args.protocol!r} needs {options.get(key, key)}")
+    if "data" in kwargs and args.protocol != "model":
+        if len(kwargs["data"]) > 1:
+            raise ValueError(f"protocol {args.protocol!r} reads one --data folder")
+        kwargs["data"] = kwargs["data"][0]
+    if "progress" in params:
+        kwargs["progress"] = not args.json
+    return kwargs
+
+
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     import importlib
 
     if args.protocol not in PROTOCOLS:
         raise ValueError(f"unknown protocol {args.protocol!r}; choose one of {sorted(PROTOCOLS)}")
-    module = importlib.import_module(PROTOCOLS[args.protocol])
-    kwargs: dict[str, Any] = {"seed": args.seed}
-    if args.data:
-        kwargs["data"] = args.data if args.protocol == "model" else args.data[0]
-        if len(args.data) > 1 and args.protocol != "model":
-            raise ValueError(f"protocol {args.protocol!r} reads one --data folder")
-    if args.model is not None:
-        kwargs["model"] = args.model
-    elif args.protocol == "model":
+    if args.protocol == "model" and args.model is None:
         raise ValueError("--protocol model needs --model FILE (from `terrainest train`) and --data DIR")
-    if args.quick:
-        kwargs["quick"] = True
-    if args.train_seconds is not None:
-        kwargs["train_seconds"] = args.train_seconds
-    if args.train_recordings is not None:
-        kwargs["train_recordings"] = args.train_recordings
-    import inspect
-
-    accepted = inspect.signature(module.run).parameters
-    for key in list(kwargs):
-        if key not in accepted:
-            if key == "quick":
-                kwargs.pop(key)
-            else:
-                raise ValueError(f"protocol {args.protocol!r} does not take --{key.replace('_', '-')}")
-    if "progress" in accepted:
-        kwargs["progress"] = not args.json
-    result = module.run(**kwargs)
+    if args.model is not None and not Path(args.model).exists():
+        raise FileNotFoundError(f"no such model file: {args.model}")
+    module = importlib.import_module(PROTOCOLS[args.protocol])
+    result = module.run(**_protocol_kwargs(args, module.run))
     if args.out:
         Path(args.out).write_text(json.dumps(result, indent=2))
     if args.json:
@@ -415,31 +492,31 @@ def _pct(v: Any) -> str:
 Command = Callable[[argparse.Namespace], int]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="terrainest",
-        description="Probabilistic terrain estimation for walking and wheeled robots.",
-    )
-    from terrainest import __version__
+def _json_flag(p: argparse.ArgumentParser, help: str = "print machine-readable JSON") -> None:
+    p.add_argument("--json", action="store_true", help=help)
 
-    parser.add_argument("--version", action="version", version=f"terrainest {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
 
+def _add_terrains(sub: Any) -> None:
     p = sub.add_parser("terrains", help="list the terrain catalogue",
                        description="Print the terrain catalogue (physical parameters in SI units).")
     p.add_argument("names", nargs="*", help="terrains to show (default: all)")
-    p.add_argument("--json", action="store_true", help="print every field as JSON")
+    _json_flag(p, "print every field as JSON")
     p.set_defaults(func=_cmd_terrains)
 
-    p = sub.add_parser("inspect", help="summarise a recording (.npz) or CSV log",
-                       description="Summarise a recording: duration, channels, rate, labels, "
-                                   "runs of lost (NaN) samples.")
-    p.add_argument("file", help="a recording written by Recording.save, or a CSV log")
+
+def _add_inspect(sub: Any) -> None:
+    p = sub.add_parser("inspect", help="summarise a recording (.npz), a model file or a CSV log",
+                       description="Summarise a recording (duration, channels, rate, labels, "
+                                   "runs of lost (NaN) samples) or a model file from "
+                                   "`terrainest train` (classes, sensors).")
+    p.add_argument("file", help="a recording written by Recording.save, a model file written by "
+                                "save_model, or a CSV log")
     p.add_argument("--time", default="time", help="time column of a CSV log (default: time)")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _json_flag(p, "print the summary as JSON")
     p.set_defaults(func=_cmd_inspect)
 
+
+def _add_simulate(sub: Any) -> None:
     p = sub.add_parser("simulate", help="simulate a rig over a terrain or a course",
                        description="Simulate the whisker or leg rig and write a recording (.npz).")
     p.add_argument("--rig", choices=["whisker", "leg"], required=True)
@@ -451,9 +528,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--out", required=True, help="output recording file (.npz)")
     p.add_argument("--plot", help="also write a PNG plot of the channels")
-    p.add_argument("--json", action="store_true", help="print a JSON summary")
+    _json_flag(p, "print a JSON summary")
     p.set_defaults(func=_cmd_simulate)
 
+
+def _add_dataset(sub: Any) -> None:
     p = sub.add_parser("dataset", help="generate a dataset of simulated recordings",
                        description="Simulate one recording per (terrain, speed, seed) into a folder "
                                    "with a manifest; identical whatever the number of workers, "
@@ -468,9 +547,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786) or 'local' "
                                        "(needs the dask extra)")
-    p.add_argument("--json", action="store_true")
+    _json_flag(p)
     p.set_defaults(func=_cmd_dataset)
 
+
+def _add_train(sub: Any) -> None:
     p = sub.add_parser("train", help="fit a TerrainEstimator on dataset folders and save it",
                        description="Fit a TerrainEstimator (leg: reservoir network, whisker: "
                                    "eigen-features) on dataset folders from `terrainest dataset` "
@@ -480,17 +561,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--window", type=float, default=1.5, help="window length in s (default 1.5)")
     p.add_argument("--exclude", help="comma-separated terrains to leave out (to test novelty)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--json", action="store_true")
+    _json_flag(p)
     p.set_defaults(func=_cmd_train)
 
+
+def _add_evaluate(sub: Any) -> None:
     p = sub.add_parser("evaluate", help="run an evaluation protocol",
                        description="Run an evaluation protocol; every protocol reruns with one "
-                                   "command and a seed.")
+                                   "command and a seed. An option the protocol does not take is "
+                                   "refused, never ignored.")
     p.add_argument("--protocol", required=True, choices=sorted(PROTOCOLS))
     p.add_argument("--data", action="append", help="data folder the protocol reads (BorealTC; "
                                                    "dataset folders for --protocol model; repeatable)")
     p.add_argument("--model", help="a model file from `terrainest train` (--protocol model)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: the protocol's, 0)")
     p.add_argument("--quick", action="store_true", help="a smaller, faster version")
     p.add_argument("--train-seconds", type=float, default=None,
                    help="training seconds per terrain (protocols filter, faults, seed-a)")
@@ -498,9 +582,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="recordings the training seconds are split over, each its own draw of "
                         "the terrain (protocols filter, default 6, and faults, default 1)")
     p.add_argument("--out", help="also write the JSON result to this file")
-    p.add_argument("--json", action="store_true")
+    _json_flag(p)
     p.set_defaults(func=_cmd_evaluate)
 
+
+def _add_demo(sub: Any) -> None:
     p = sub.add_parser("demo", help="the whole system on built-in defaults, with a report",
                        description="Simulate (or reuse cached) datasets of both rigs, train the "
                                    "estimator, drive a course with switches, sensor loss, bumps and "
@@ -510,28 +596,87 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--novel", default="carpet", help="the terrain never seen in training")
     p.add_argument("--workers", type=int, default=None, help="simulation processes (default 2)")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _json_flag(p, "print the summary as JSON")
     p.set_defaults(func=_cmd_demo)
+
+
+def _add_bench(sub: Any) -> None:
+    from terrainest.bench import BENCHMARKS
 
     p = sub.add_parser("bench", help="measure the speed benchmarks",
                        description="Measure every speed claim: medians over repeats, the machine "
                                    "described; a table for people, JSON for machines.")
     p.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs")
-    p.add_argument("--only", help="comma-separated subset: esn,filter,eigen,whisker,leg,dataset,estimator")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--only", help=f"comma-separated subset: {','.join(BENCHMARKS)}")
+    _json_flag(p)
     p.set_defaults(func=_cmd_bench)
+
+
+_SUBCOMMANDS = (_add_terrains, _add_inspect, _add_simulate, _add_dataset, _add_train,
+                _add_evaluate, _add_demo, _add_bench)
+
+_DEBUG_HELP = "show the full traceback of any error (for bug reports)"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``terrainest`` argument parser: global ``--version`` and ``--debug``, one subcommand each."""
+    from terrainest import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="terrainest",
+        description="Probabilistic terrain estimation for walking and wheeled robots.",
+    )
+    parser.add_argument("--version", action="version", version=f"terrainest {__version__}")
+    parser.add_argument("--debug", action="store_true", help=_DEBUG_HELP)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for add in _SUBCOMMANDS:
+        add(sub)
+    for p in sub.choices.values():  # also after the command; SUPPRESS keeps a global --debug
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=_DEBUG_HELP)
     return parser
 
 
+def _quiet_broken_pipe() -> int:
+    """The reader of standard output went away (``| head``): stop without a traceback.
+
+    Standard output is pointed at the null device so that the interpreter's final flush does
+    not fail again; 141 is the status of a process ended by SIGPIPE (128 + 13) in a shell.
+    """
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # stdout without a file descriptor (captured): nothing to do
+        pass
+    return 141
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``terrainest`` command line; returns the exit status.
+
+    0 on success, 2 for an error of the user's (`USER_ERRORS`, a one-line message; with
+    ``--debug`` the exception propagates with its traceback), 130 on Ctrl-C, 141 when standard
+    output was closed by its reader. Any other exception propagates (a bug: its traceback is
+    what a bug report needs).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
-    except (ValueError, TypeError, FileNotFoundError) as exc:
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
+    except USER_ERRORS as exc:
+        if args.debug:
+            raise
         print(f"terrainest {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        if args.debug:
+            raise
         print("terrainest: interrupted", file=sys.stderr)
         return 130
 

@@ -21,7 +21,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 import zlib
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -359,7 +358,12 @@ def _complete(out: Path, manifest: Mapping[str, Any]) -> bool:
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    """Write `text` to `path` through a temporary file and a rename (readers never see half).
+
+    The temporary file is created with mode 0o666 and so gets the permissions the umask leaves,
+    like any file the user writes (`tempfile.mkstemp` would make it 0o600).
+    """
+    fd, tmp = _create_temporary(path)
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
@@ -370,6 +374,18 @@ def _atomic_write_text(path: Path, text: str) -> None:
         except FileNotFoundError:
             pass
         raise
+
+
+def _create_temporary(path: Path) -> tuple[int, str]:
+    """A new file next to `path` (hidden, unique name), opened for writing; mode 0o666 & ~umask."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    for _ in range(100):
+        tmp = str(path.parent / f".{path.name}.{os.urandom(6).hex()}.tmp")
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"could not create a temporary file next to {path}")
 
 
 def load_dataset(folder: "str | os.PathLike", *, verify: bool = True) -> dict[str, list[Recording]]:

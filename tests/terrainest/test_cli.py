@@ -142,6 +142,11 @@ def test_train_and_evaluate_a_model(tmp_path, capsys):
                  "--out", str(model), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["classes"] == ["floor", "foam_a", "sand"] and summary["sensors"] == ["leg", "whisker"]
+    assert main(["inspect", str(model), "--json"]) == 0
+    about = json.loads(capsys.readouterr().out)
+    assert about["class"] == "TerrainEstimator" and about["classes"] == summary["classes"]
+    assert list(about["sensors"]) == ["leg", "whisker"] and about["hop_s"] == 0.75
+    assert "foot_force" in about["sensors"]["leg"]["channels"]
     assert main(["evaluate", "--protocol", "model", "--model", str(model), "--data", str(tmp_path / "leg"),
                  "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
@@ -182,3 +187,146 @@ def test_text_output_puts_each_record_of_a_short_list_on_its_own_line():
     assert text.splitlines() == ["both:", "  bins:", "    - from_s: 3, to_s: 4.5, errors: 2",
                                  "    - from_s: 4.5, to_s: None, errors: 0",
                                  "  long: [20 values]", "  short: [1, 2]"]
+
+
+# -- errors: the user's in one line, bugs with their traceback, --debug -----------------------------
+def test_a_bug_is_not_reported_as_a_user_error(monkeypatch):
+    import terrainest.cli as cli
+
+    def broken(args):
+        raise TypeError("unsupported operand")
+
+    monkeypatch.setattr(cli, "_cmd_terrains", broken)
+    with pytest.raises(TypeError, match="unsupported operand"):
+        main(["terrains"])
+
+
+@pytest.mark.parametrize("argv", [["--debug", "terrains", "mud"], ["terrains", "mud", "--debug"]])
+def test_debug_shows_the_traceback_of_a_user_error(argv):
+    with pytest.raises(ValueError, match="unknown terrain 'mud'"):
+        main(argv)
+
+
+def test_user_error_message_is_one_line(capsys):
+    assert main(["terrains", "mud"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("terrainest terrains: error:")
+
+
+def test_output_cut_short_by_its_reader_ends_quietly():
+    exe = shutil.which("terrainest") or str(__import__("pathlib").Path(sys.executable).parent / "terrainest")
+    proc = subprocess.Popen([exe, "terrains", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # the reader is gone before the first line is written
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=120)
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
+    assert proc.returncode == 141
+    out = subprocess.run(["bash", "-o", "pipefail", "-c", f"'{exe}' terrains --json | head -1"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.stdout == "{\n" and "Traceback" not in out.stderr
+
+
+def test_files_written_follow_the_umask(tmp_path, capsys):
+    import os
+
+    old = os.umask(0o022)
+    try:
+        assert main(["dataset", "--rig", "whisker", "--terrains", "floor", "--seconds", "1",
+                     "--out", str(tmp_path / "ds"), "--json"]) == 0
+    finally:
+        os.umask(old)
+    assert (tmp_path / "ds" / "manifest.json").stat().st_mode & 0o777 == 0o644
+
+
+def test_missing_model_file_message(tmp_path, capsys):
+    assert main(["evaluate", "--protocol", "model", "--model", str(tmp_path / "nope.npz"),
+                 "--data", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "no such model file: " in err and "file file" not in err
+
+
+def test_inspect_a_model_file(tmp_path, capsys):
+    from terrainest import EigenFeatureClassifier, save_model
+
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(20, 3, 50)) * np.repeat([1.0, 3.0], 10)[:, None, None]
+    clf = EigenFeatureClassifier(random_state=0).fit(X, ["floor"] * 10 + ["sand"] * 10)
+    path = save_model(clf, tmp_path / "m.npz")
+    assert main(["inspect", str(path), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["kind"] == "model" and summary["class"] == "EigenFeatureClassifier"
+    assert summary["classes"] == ["floor", "sand"] and summary["fitted"] is True
+    assert main(["inspect", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "model file (EigenFeatureClassifier)" in out and "floor, sand" in out
+    assert main(["inspect", str(tmp_path / "missing.npz")]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_summarise_model_of_an_estimator():
+    from types import SimpleNamespace
+
+    from terrainest.cli import summarise_model
+
+    est = SimpleNamespace(classes_=("floor", "sand"), sensor_names_=("leg", "whisker"),
+                          channels_={"leg": ("foot_force",), "whisker": ("hall_bottom",)},
+                          sample_rates_={"leg": np.float64(100.0), "whisker": 100.0},
+                          window=1.5, hop_seconds=0.75)
+    summary = summarise_model(est)
+    assert summary["sensors"] == {"leg": {"channels": ["foot_force"], "sample_rate_hz": 100.0},
+                                  "whisker": {"channels": ["hall_bottom"], "sample_rate_hz": 100.0}}
+    assert summary["window_s"] == 1.5 and summary["hop_s"] == 0.75
+    json.dumps(summary)
+
+
+# -- evaluate: every option the user gives reaches the protocol, or is refused ----------------------
+@pytest.fixture
+def fake_protocol(monkeypatch):
+    import types
+
+    import terrainest.cli as cli
+
+    calls = []
+    module = types.ModuleType("fake_protocol")
+    monkeypatch.setitem(sys.modules, "fake_protocol", module)
+    monkeypatch.setitem(cli.PROTOCOLS, "fake", "fake_protocol")
+
+    def define(run):
+        def recording_run(**kwargs):
+            calls.append(kwargs)
+            return run(**kwargs)
+        recording_run.__signature__ = __import__("inspect").signature(run)
+        module.run = recording_run
+        return calls
+    return define
+
+
+def test_evaluate_refuses_an_option_the_protocol_does_not_take(fake_protocol, capsys):
+    calls = fake_protocol(lambda *, seed=0: {"seed": seed})
+    assert main(["evaluate", "--protocol", "fake", "--quick"]) == 2
+    err = capsys.readouterr().err
+    assert "'fake' does not take --quick" in err and "--seed" in err
+    assert main(["evaluate", "--protocol", "fake", "--train-seconds", "5"]) == 2
+    assert "--train-seconds" in capsys.readouterr().err
+    assert calls == []
+
+
+def test_evaluate_passes_the_options_given(fake_protocol, capsys):
+    calls = fake_protocol(lambda *, seed=0, quick=False, progress=False: {"ok": 1})
+    assert main(["evaluate", "--protocol", "fake", "--quick", "--seed", "3", "--json"]) == 0
+    assert calls[-1] == {"seed": 3, "quick": True, "progress": False}
+    assert main(["evaluate", "--protocol", "fake"]) == 0
+    assert calls[-1] == {"progress": True}  # unset options keep the protocol's defaults
+
+
+def test_evaluate_names_a_missing_required_option(fake_protocol, capsys):
+    fake_protocol(lambda *, data, seed=0: {"data": data})
+    assert main(["evaluate", "--protocol", "fake"]) == 2
+    assert "'fake' needs --data" in capsys.readouterr().err
+    assert main(["evaluate", "--protocol", "fake", "--data", "a", "--data", "b"]) == 2
+    assert "one --data folder" in capsys.readouterr().err
+
+
+def test_evaluate_real_protocols_refuse_options_they_lack(capsys):
+    assert main(["evaluate", "--protocol", "seed-b", "--train-recordings", "2"]) == 2
+    assert "'seed-b' does not take --train-recordings" in capsys.readouterr().err
