@@ -20,14 +20,14 @@ log-likelihood ratio of ``N(0, r)`` against ``N(0, 1)`` (and of ``N(0, 1/r)``) s
 weight on ``u^2``, ``k_up = r log r / (r - 1)`` and ``k_down = log r / (r - 1)``. A statistic
 that alarms restarts from 0 (the others go on), so each one is a renewal process whose alarms
 on unchanged data come every ``ARL_j`` samples on average (its average run length), and the
-detector's false alarms come at the rate ``sum_j 1 / ARL_j`` exactly, however the statistics
-are correlated (a large residual feeds a mean and the variance statistic at once). The
+detector's long-run false-alarm rate is ``sum_j 1 / ARL_j`` however the statistics are
+correlated (a large residual feeds a mean and the variance statistic at once). The
 estimated start of a change is the sample after the alarming statistic was last 0. Lost
 samples (NaN or infinite) are skipped: the statistics hold.
 
 Thresholds from a target ARL (the mean spacing of false alarms): the false-alarm rate
 ``1 / ARL`` is shared equally between the ``m`` statistics in use, and each threshold
-solves ``ARL_j(h_j) = n_statistics * ARL`` where ``ARL_j`` is computed by the Markov-chain
+solves ``ARL_j(h_j) = m * ARL`` where ``ARL_j`` is computed by the Markov-chain
 approximation of Brook and Evans (1972): the statistic's range ``[0, h]`` is cut into `states`
 cells (plus the atom at 0) and the expected time to absorption above ``h`` is the solution of a
 linear system. The increments' distribution is Gaussian (``u ~ N(0, 1)``; `calibration`
