@@ -316,11 +316,13 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
 
 # -- bench --------------------------------------------------------------------------------------
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from terrainest.bench import format_table, run_benchmarks
+    from terrainest.bench import BENCHMARKS, format_table, run_benchmarks
+    from terrainest.progress import stages
 
     only = [s.strip() for s in args.only.split(",")] if args.only else None
-    report = run_benchmarks(quick=args.quick, only=only,
-                            progress=None if args.json else (lambda m: print(f"... {m}", file=sys.stderr)))
+    n = len(BENCHMARKS) if only is None else len(set(only))
+    with stages(n, desc="terrainest bench", quiet=args.quiet or args.json) as job:
+        report = run_benchmarks(quick=args.quick, only=only, progress=job.stage)
     if args.json:
         print(json.dumps({**report["results"], "goals": report["goals"], "machine": report["machine"],
                           "quick": report["quick"]}, indent=2))
@@ -423,15 +425,13 @@ def _format_result(result: Any, indent: int = 0) -> str:
 
 
 # -- train ------------------------------------------------------------------------------------
-def _cmd_train(args: argparse.Namespace) -> int:
-    import time
-
+def _training_recordings(folders: Sequence[str], job: Any) -> dict[str, list]:
+    """Rig name -> the recordings of the dataset folders of that rig (one stage per folder)."""
     from terrainest.datasets import load_dataset
-    from terrainest.estimator import TerrainEstimator
-    from terrainest.persistence import save_model
 
     recordings: dict[str, list] = {}
-    for folder in args.data:
+    for folder in folders:
+        job.stage(f"loading {folder}")
         manifest = Path(folder) / "manifest.json"
         if not manifest.exists():
             raise ValueError(f"{folder} is not a dataset folder (no manifest.json); make one with "
@@ -439,19 +439,31 @@ def _cmd_train(args: argparse.Namespace) -> int:
         rig = json.loads(manifest.read_text())["config"]["rig"]
         data = load_dataset(folder)
         recordings.setdefault(rig, []).extend(r for recs in data.values() for r in recs)
-    from terrainest.estimator import default_sensors
+    return recordings
 
-    sensors = {s: m for s, m in default_sensors().items() if s in recordings}
-    exclude = set(args.exclude.split(",")) if args.exclude else set()
-    if exclude:
-        recordings = {s: [r for r in recs if str(r.labels[0]) not in exclude]
-                      for s, recs in recordings.items()}
-    t0 = time.perf_counter()
-    est = TerrainEstimator(sensors=sensors, window=args.window, random_state=args.seed)
-    est.fit(recordings)
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    import time
+
+    from terrainest.estimator import TerrainEstimator, default_sensors
+    from terrainest.persistence import save_model
+    from terrainest.progress import stages
+
+    with stages(len(args.data) + 1, desc="terrainest train", quiet=args.quiet or args.json) as job:
+        recordings = _training_recordings(args.data, job)
+        sensors = {s: m for s, m in default_sensors().items() if s in recordings}
+        exclude = set(args.exclude.split(",")) if args.exclude else set()
+        if exclude:
+            recordings = {s: [r for r in recs if str(r.labels[0]) not in exclude]
+                          for s, recs in recordings.items()}
+        job.stage("fitting the estimator")
+        t0 = time.perf_counter()
+        est = TerrainEstimator(sensors=sensors, window=args.window, random_state=args.seed)
+        est.fit(recordings)
+        fit_s = time.perf_counter() - t0
     path = save_model(est, args.out)
     summary = {"model": str(path), "sensors": list(est.sensor_names_), "classes": list(est.classes_),
-               "fusion_weights": est.fusion_weights_, "fit_s": time.perf_counter() - t0}
+               "fusion_weights": est.fusion_weights_, "fit_s": fit_s}
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -494,6 +506,11 @@ Command = Callable[[argparse.Namespace], int]
 
 def _json_flag(p: argparse.ArgumentParser, help: str = "print machine-readable JSON") -> None:
     p.add_argument("--json", action="store_true", help=help)
+
+
+def _quiet_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar (there is none anyway when standard error is not a terminal)")
 
 
 def _add_terrains(sub: Any) -> None:
@@ -562,6 +579,7 @@ def _add_train(sub: Any) -> None:
     p.add_argument("--exclude", help="comma-separated terrains to leave out (to test novelty)")
     p.add_argument("--seed", type=int, default=0)
     _json_flag(p)
+    _quiet_flag(p)
     p.set_defaults(func=_cmd_train)
 
 
@@ -609,6 +627,7 @@ def _add_bench(sub: Any) -> None:
     p.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs")
     p.add_argument("--only", help=f"comma-separated subset: {','.join(BENCHMARKS)}")
     _json_flag(p)
+    _quiet_flag(p)
     p.set_defaults(func=_cmd_bench)
 
 
