@@ -304,7 +304,7 @@ def _check_schedule(faults: Any, recording: Recording) -> list[_Scheduled]:
         if isinstance(item, Mapping):
             try:
                 item = Fault(**item)
-            except TypeError as err:
+            except (TypeError, ValueError) as err:
                 raise ValueError(f"faults[{i}]: {err}") from None
         if not isinstance(item, Fault):
             raise ValueError(f"faults[{i}] must be a Fault, got {type(item).__name__}")

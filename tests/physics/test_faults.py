@@ -399,7 +399,7 @@ def test_fault_arguments_are_checked(kwargs, match):
     ([Fault("stuck", channels=["zz"])], r"faults\[0\].channels"),
     ([Fault("stuck"), Fault("stuck", onset=100.0)], r"faults\[1\].*covers no sample"),
     ([Fault("stuck", onset=-5.0, duration=1.0)], "covers no sample"),
-    ([{"kind": "stuck", "colour": "red"}], r"faults\[0\]"), ([("stuck", 1.0)], r"faults\[0\] must be a Fault"),
+    ([{"kind": "stuck", "colour": "red"}], r"faults\[0\]"), ([{"kind": "offset"}], r"faults\[0\]: Fault.size"), ([("stuck", 1.0)], r"faults\[0\] must be a Fault"),
 ])
 def test_schedule_arguments_are_checked(faults, match):
     with pytest.raises(ValueError, match=match):
