@@ -233,9 +233,18 @@ def test_files_written_follow_the_umask(tmp_path, capsys):
     try:
         assert main(["dataset", "--rig", "whisker", "--terrains", "floor", "--seconds", "1",
                      "--out", str(tmp_path / "ds"), "--json"]) == 0
+        assert main(["simulate", "--rig", "whisker", "--terrain", "floor", "--seconds", "1",
+                     "--out", str(tmp_path / "one.npz"), "--json"]) == 0
+        os.umask(0o027)
+        assert main(["simulate", "--rig", "whisker", "--terrain", "floor", "--seconds", "1",
+                     "--out", str(tmp_path / "two.npz"), "--json"]) == 0
     finally:
         os.umask(old)
-    assert (tmp_path / "ds" / "manifest.json").stat().st_mode & 0o777 == 0o644
+    written = sorted((tmp_path / "ds").iterdir())
+    assert len(written) == 2 and (tmp_path / "ds" / "manifest.json") in written
+    for path in [*written, tmp_path / "one.npz"]:
+        assert path.stat().st_mode & 0o777 == 0o644, path
+    assert (tmp_path / "two.npz").stat().st_mode & 0o777 == 0o640
 
 
 def test_missing_model_file_message(tmp_path, capsys):
