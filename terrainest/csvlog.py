@@ -199,9 +199,13 @@ def _find_columns(path: Path, header: list[str], time: str, channels: Sequence[s
 def _parse_fast(text: str, cols: _Columns, delimiter: str):
     """``(t, signals, labels)`` parsed by `numpy.loadtxt`, or None when the file needs the
     reference parser (quotes, odd line ends, ragged rows, blank or bad cells, bad times)."""
-    if '"' in text or "\x00" in text or delimiter == " " or text.count("\r") != text.count("\r\n"):
+    if '"' in text or "\x00" in text or delimiter == " ":
         return None
-    rows = text.replace("\r\n", "\n").partition("\n")[2].split("\n")
+    if "\r" in text:
+        if text.count("\r") != text.count("\r\n"):
+            return None
+        text = text.replace("\r\n", "\n")
+    rows = text.partition("\n")[2].split("\n")
     if "" in rows:
         rows = [row for row in rows if row]
     if not rows or {*map(str.count, rows, repeat(delimiter))} != {len(cols.header) - 1}:
