@@ -4,10 +4,12 @@ Seed A (hexapod leg, haptic feedback): `EchoStateClassifier` (reservoir network 
 by RLS), `ForwardModelDetector` (the forward-model reading), `StdDevClassifier` and
 `MetrologyClassifier` (the seed's baselines). Seed B (tapered whisker): `eigen_features`,
 `EigenFeatureClassifier`, `NoveltyDetector`, `SemiSupervisedTerrainClassifier`,
-`estimate_properties`. Generic vibration sensors: `SpectralFeatureClassifier`.
+`estimate_properties`. Generic vibration sensors: `SpectralFeatureClassifier`. The contract
+they keep as measurement models: `MeasurementModel`, `check_measurement_model`.
 """
 
 from terrainest.models.baselines import MetrologyClassifier, StdDevClassifier
+from terrainest.models.contract import MeasurementModel, check_measurement_model
 from terrainest.models.eigen import EigenFeatureClassifier, eigen_features
 from terrainest.models.esn import EchoStateClassifier
 from terrainest.models.forward import ForwardModelDetector
@@ -20,5 +22,5 @@ __all__ = [
     "EchoStateClassifier", "ForwardModelDetector", "StdDevClassifier", "MetrologyClassifier",
     "eigen_features", "EigenFeatureClassifier", "NoveltyDetector",
     "SemiSupervisedTerrainClassifier", "estimate_properties", "estimate_physical_properties",
-    "SpectralFeatureClassifier", "spectral_features",
+    "SpectralFeatureClassifier", "spectral_features", "MeasurementModel", "check_measurement_model",
 ]

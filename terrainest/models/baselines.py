@@ -17,7 +17,15 @@ standard deviation ``SD_k`` (eq. 8, ``ddof=1``):
   (eq. 11, sensitivity coefficients 1) of that combination.
 
 A window whose mean lies inside exactly one interval is that terrain; inside none or several,
-it is "unknown". Neither offers ``predict_proba``: they are set rules, not probabilistic models.
+it is "unknown" (`predict`: the seed's set rule).
+
+For the terrain filter (`log_likelihoods`, `predict_proba`) each rule is read as the density
+whose central interval it is: terrain k's window mean is ``N(y_k, SD_k^2)`` for the
+standard-deviation technique (its interval ``y_k +/- n_sd SD_k`` covers
+``erf(n_sd / sqrt(2))`` of it) and Student's t with the effective degrees of freedom, location
+``y_k`` and scale ``u_c,k`` for the metrology technique (its interval ``y_k +/- U_k`` covers
+exactly `confidence` of it). `predict_proba` is Bayes' rule on these with the training
+fractions of the terrains as prior.
 """
 
 from __future__ import annotations
@@ -27,6 +35,10 @@ from scipy import stats
 from sklearn.base import BaseEstimator, ClassifierMixin
 
 from terrainest.models._validation import check_labels, check_panel
+
+# Smallest density scale, relative to max(1, |y_k|): a terrain whose training windows all had
+# the same mean would otherwise have a zero-width density.
+_MIN_RELATIVE_SCALE = 1e-12
 
 __all__ = ["StdDevClassifier", "MetrologyClassifier", "welch_satterthwaite", "coverage_factor", "UNKNOWN"]
 
@@ -120,6 +132,29 @@ class _IntervalClassifier(ClassifierMixin, BaseEstimator):
         m = self._window_means(X, fitted=True)
         return np.abs(m[:, None] - self.means_[None, :]) <= self.half_widths_[None, :]
 
+    def log_likelihoods(self, X) -> np.ndarray:
+        """Log density of each window's mean under each terrain, shape (n_windows, n_classes).
+
+        Natural log, in 1 / (channel units), columns in `classes_` order (the module docstring
+        gives the densities). Rows of windows without a valid sample in `channel` are all NaN.
+        """
+        if not hasattr(self, "classes_"):
+            raise ValueError(f"this {type(self).__name__} is not fitted yet; call fit(X, y) first")
+        m = self._window_means(X, fitted=True)
+        scale, dof = self._density()
+        scale = np.maximum(scale, _MIN_RELATIVE_SCALE * np.maximum(1.0, np.abs(self.means_)))
+        z = (m[:, None] - self.means_[None, :]) / scale[None, :]
+        return stats.t.logpdf(z, dof[None, :]) - np.log(scale)[None, :]
+
+    def predict_proba(self, X) -> np.ndarray:
+        """Posterior over the terrains, shape (n_windows, n_classes), columns in `classes_`
+        order: `log_likelihoods` with the training fractions as prior; NaN rows for windows
+        without a valid sample in `channel`."""
+        lp = self.log_likelihoods(X) + np.log(self.counts_ / self.counts_.sum())[None, :]
+        lp -= lp.max(axis=1, keepdims=True)
+        p = np.exp(lp)
+        return p / p.sum(axis=1, keepdims=True)
+
     def predict(self, X) -> np.ndarray:
         """Terrain name per window, or "unknown" where the mean lies in none or several intervals."""
         inside = self.interval_membership(X)
@@ -159,6 +194,10 @@ class StdDevClassifier(_IntervalClassifier):
 
     def _half_widths(self) -> np.ndarray:
         return self.n_sd * self.stds_
+
+    def _density(self) -> tuple[np.ndarray, np.ndarray]:
+        """Scale and degrees of freedom of each terrain's density: the normal ``N(y_k, SD_k^2)``."""
+        return self.stds_, np.full(self.stds_.shape, np.inf)
 
 
 class MetrologyClassifier(_IntervalClassifier):
@@ -219,3 +258,8 @@ class MetrologyClassifier(_IntervalClassifier):
         self.coverage_factors_ = np.array(kf)
         self.combined_uncertainty_ = np.array(uc)
         return self.coverage_factors_ * self.combined_uncertainty_
+
+    def _density(self) -> tuple[np.ndarray, np.ndarray]:
+        """Scale and degrees of freedom of each terrain's density: Student's t with scale
+        ``u_c,k`` and the Welch-Satterthwaite degrees of freedom."""
+        return self.combined_uncertainty_, self.effective_dof_

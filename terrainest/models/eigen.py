@@ -260,6 +260,8 @@ class EigenFeatureClassifier(ClassifierMixin, BaseEstimator):
         ``W_out`` of eq. 5 on the standardised features (for two classes: one row per class,
         ``coef_[1] - coef_[0]`` is the sigmoid's weight vector of eq. 4).
     intercept_ : ndarray, shape (n_classes,)
+    class_prior_ : ndarray, shape (n_classes,)
+        Fraction of training windows per class (posteriors become likelihoods by dividing by it).
 
     Notes
     -----
@@ -271,7 +273,7 @@ class EigenFeatureClassifier(ClassifierMixin, BaseEstimator):
 
     _SAVED = ("C", "standardize", "max_iter", "ddof", "log_eigenvalues", "random_state",
               "n_channels_", "n_features_", "classes_", "coef_", "intercept_", "feature_mean_",
-              "feature_scale_", "n_iter_")
+              "feature_scale_", "n_iter_", "class_prior_")
 
     def __init__(self, *, C: float = 1.0, standardize: bool = True, max_iter: int = 1000,
                  ddof: int = 1, log_eigenvalues: bool = False, random_state: Any = None) -> None:
@@ -347,6 +349,7 @@ class EigenFeatureClassifier(ClassifierMixin, BaseEstimator):
         self.feature_mean_ = mean
         self.feature_scale_ = scale
         self.n_iter_ = np.asarray(lr.n_iter_).copy()
+        self.class_prior_ = np.array([np.mean(y == k) for k in self.classes_])
         return self
 
     # -- prediction ---------------------------------------------------------------------------
@@ -383,6 +386,21 @@ class EigenFeatureClassifier(ClassifierMixin, BaseEstimator):
         """
         return self._proba_features(self.transform(X))
 
+    def log_likelihoods(self, X: Any) -> np.ndarray:
+        """Scaled log-likelihoods ``log p(k | x) - log pi_k``, shape (n_windows, n_classes).
+
+        The readout's posterior divided by the training prior `class_prior_` (natural log,
+        columns in `classes_` order): by Bayes' rule ``log p(x | k) - log p(x)``, the
+        likelihood up to a term common to the classes of one window. The log posterior is
+        computed as a log-softmax, so it stays finite where the probability underflows. Rows
+        of windows without two complete time steps are all NaN.
+        """
+        F = self.transform(X)
+        z = ((F - self.feature_mean_) / self.feature_scale_) @ self.coef_.T + self.intercept_
+        top = z.max(axis=1, keepdims=True)
+        log_post = z - top - np.log(np.exp(z - top).sum(axis=1, keepdims=True))
+        return log_post - np.log(self.class_prior_)[None, :]
+
     def predict(self, X: Any) -> np.ndarray:
         """Most probable terrain per window, shape (n_windows,); ``""`` for unusable windows."""
         P = self.predict_proba(X)
@@ -395,7 +413,8 @@ class EigenFeatureClassifier(ClassifierMixin, BaseEstimator):
         """Learned state as (arrays, JSON-ready dict); inverse `from_state`. No pickle."""
         self._check_fitted()
         arrays = {"coef": self.coef_, "intercept": self.intercept_,
-                  "feature_mean": self.feature_mean_, "feature_scale": self.feature_scale_}
+                  "feature_mean": self.feature_mean_, "feature_scale": self.feature_scale_,
+                  "class_prior": self.class_prior_}
         meta = {"params": _plain_params(self.get_params()), "classes": self.classes_.tolist(),
                 "n_channels": int(self.n_channels_), "n_features": int(self.n_features_)}
         return {k: np.array(v, copy=True) for k, v in arrays.items()}, meta
@@ -408,6 +427,7 @@ class EigenFeatureClassifier(ClassifierMixin, BaseEstimator):
         obj.intercept_ = np.array(arrays["intercept"], dtype=float)
         obj.feature_mean_ = np.array(arrays["feature_mean"], dtype=float)
         obj.feature_scale_ = np.array(arrays["feature_scale"], dtype=float)
+        obj.class_prior_ = np.array(arrays["class_prior"], dtype=float)
         obj.classes_ = np.array(meta["classes"], dtype=str)
         obj.n_channels_ = int(meta["n_channels"])
         obj.n_features_ = int(meta["n_features"])

@@ -183,7 +183,7 @@ class EchoStateClassifier(ClassifierMixin, BaseEstimator):
     after (two time constants of the low-pass neuron, 40 samples by default) are left out,
     unless nothing else remains after the warm-up. A window without a single valid sample is
     no measurement: `predict_proba` returns the training prior, `log_likelihoods` a row of
-    zeros, `predict` the label ``"unknown"`` (``fit`` rejects such windows). On a
+    NaN, `predict` the label ``"unknown"`` (``fit`` rejects such windows). On a
     continuous stream, `classify_stream` and `transform_stream` carry the network's state
     across windows and the low-pass neuron holds its value through a loss of feedback, so the
     classification persists through it, as in seed A Fig. 4.
@@ -433,11 +433,13 @@ class EchoStateClassifier(ClassifierMixin, BaseEstimator):
         logdet = 2.0 * np.log(np.diag(L)).sum()
         ll = -0.5 * (np.sum(sol**2, axis=2) + logdet + cov.shape[0] * np.log(2 * np.pi))
         ll = np.where(np.isnan(self.decision_means_[:, 0])[None, :], -np.inf, ll)  # class never seen
-        return np.where(np.isnan(Z).any(axis=1)[:, None], 0.0, ll)  # no measurement: uninformative
+        return np.where(np.isnan(Z).any(axis=1)[:, None], np.nan, ll)  # no measurement
 
     def _proba_from(self, Z: np.ndarray) -> np.ndarray:
+        ll = self._log_likelihoods_from(Z)
+        ll[np.isnan(Z).any(axis=1)] = 0.0  # no measurement: the prior
         with np.errstate(divide="ignore"):
-            lp = self._log_likelihoods_from(Z) + np.log(self.class_prior_)[None, :]
+            lp = ll + np.log(self.class_prior_)[None, :]
         lp -= lp.max(axis=1, keepdims=True)
         p = np.exp(lp)
         return p / p.sum(axis=1, keepdims=True)
@@ -455,7 +457,10 @@ class EchoStateClassifier(ClassifierMixin, BaseEstimator):
     def log_likelihoods(self, X) -> np.ndarray:
         """Gaussian log-density (n_windows, n_classes) of each window's decision values per class.
 
-        A window without a single valid sample carries no measurement: its row is all zeros.
+        Natural log, columns in ``classes_`` order (the `terrainest.models.contract`
+        measurement-model contract); ``-inf`` for a class never seen in training. A window
+        without a time step at which every channel is valid carries no measurement: its row is
+        all NaN.
         """
         return self._log_likelihoods_from(self._decision(self._check_fitted_panel(X)))
 

@@ -204,18 +204,24 @@ class ForwardModelDetector(ClassifierMixin, BaseEstimator):
             raise ValueError("this ForwardModelDetector is not fitted yet; call fit(X, y) first")
         return check_panel(X, n_channels=self.n_features_in_, allow_nan=True)
 
+    def _summed_loglik(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Summed Gaussian residual log-likelihoods (n_windows, n_classes), 0 for windows
+        without a valid force sample after the warm-up, and the valid counts (n_windows,)."""
+        S, F, start = self._prepare(X)
+        ss, n = self._residual_sums(S, F, start)
+        var = self.residual_variance_[None, :]
+        return -0.5 * (ss / var + n[:, None] * np.log(2.0 * np.pi * var)), n
+
     def log_likelihoods(self, X) -> np.ndarray:
         """Gaussian residual log-likelihood per window and terrain, shape (n_windows, n_classes).
 
         ``sum_t log N(r_k(t); 0, sigma_k^2)`` over the window's valid force samples after the
-        warm-up (standardised force units); all-zero rows for windows without a valid force
-        sample (no measurement).
+        warm-up (standardised force units, natural log, columns in ``classes_`` order); all-NaN
+        rows for windows without a valid force sample after the warm-up (no measurement).
         """
-        X = self._check(X)
-        S, F, start = self._prepare(X)
-        ss, n = self._residual_sums(S, F, start)
-        var = self.residual_variance_[None, :]
-        return -0.5 * (ss / var + n[:, None] * np.log(2.0 * np.pi * var))
+        ll, n = self._summed_loglik(self._check(X))
+        ll[n == 0] = np.nan
+        return ll
 
     def novelty_score(self, X) -> np.ndarray:
         """Normalised chi-square of the best terrain, ``min_k mean_t r_k(t)^2 / sigma_k^2`` (n_windows,).
@@ -231,8 +237,9 @@ class ForwardModelDetector(ClassifierMixin, BaseEstimator):
         return np.where(np.isnan(s), False, s > self.novelty_threshold_)
 
     def predict_proba(self, X) -> np.ndarray:
-        """Posterior over the known terrains (n_windows, n_classes) from the log-likelihoods and prior."""
-        lp = self.log_likelihoods(X) + np.log(self.class_prior_)[None, :]
+        """Posterior over the known terrains (n_windows, n_classes) from the log-likelihoods and
+        prior; the prior for windows without a valid force sample after the warm-up."""
+        lp = self._summed_loglik(self._check(X))[0] + np.log(self.class_prior_)[None, :]
         lp -= lp.max(axis=1, keepdims=True)
         p = np.exp(lp)
         return p / p.sum(axis=1, keepdims=True)

@@ -450,8 +450,9 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
     by default and for the trust bound `m_trust` (`m_disc_for_acceptance` gives a chi-square
     calibrated value). On `WhiskerRig` data the defaults (M_disc = 17, p_disc = 0.7, squared,
     m_trust = 21.25) detect 91-94% of held-out carpet and flag 6-9% of known windows (fresh
-    seeds 1-3). For a Bayesian filter use `log_likelihoods`: densities on an absolute
-    scale, one column per known class and a last column for "new".
+    seeds 1-3). For a Bayesian filter use `hypothesis_log_likelihoods`: densities on an
+    absolute scale, one column per known class (`log_likelihoods`) and a last column for
+    "new".
     """
 
     _SAVED = ("m_disc", "p_disc", "distance", "m_trust", "shrinkage", "ridge", "C", "ddof",
@@ -602,26 +603,41 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
         out[np.isnan(value)] = ""
         return out.astype(str)
 
-    def log_likelihoods(self, X: Any) -> np.ndarray:
-        """Log densities for a Bayesian filter, shape (n_windows, n_classes + 1).
+    def predict_proba(self, X: Any) -> np.ndarray:
+        """The logistic readout's probabilities, shape (n_windows, n_classes), columns in
+        `classes_` order (what section V-A compares with `p_disc`); NaN rows for unusable
+        windows."""
+        return self.readout_._proba_features(self.features(X))
 
-        Columns: the Gaussian log density of the window's features (`features`: eigen-features,
-        with log eigenvalues when ``log_eigenvalues``) under each known class (`classes_`
-        order, `gaussian_log_densities` with the Jacobian of the standardisation),
-        then the flat "new" level `new_log_level_`. Unusable windows give rows of NaN (the
-        filter's "no measurement"). These are likelihoods, not posteriors.
+    def log_likelihoods(self, X: Any) -> np.ndarray:
+        """Log densities of the windows under the known classes, shape (n_windows, n_classes).
+
+        The Gaussian log density (natural log) of the window's features (`features`:
+        eigen-features, with log eigenvalues when ``log_eigenvalues``) under each known class
+        (`classes_` order, `gaussian_log_densities` with the Jacobian of the
+        standardisation), in the units of the features: likelihoods on an absolute scale, not
+        posteriors. Unusable windows give rows of NaN (the filter's "no measurement").
         """
         F = self.features(X)
         L = gaussian_log_densities(self._standardise(F), self.gaussians_)
         L = L - float(np.sum(np.log(self.readout_.feature_scale_)))
-        new = np.full((F.shape[0], 1), self.new_log_level_)
-        out = np.concatenate([L, new], axis=1)
-        out[~np.isfinite(F).all(axis=1)] = np.nan
-        return out
+        L[~np.isfinite(F).all(axis=1)] = np.nan
+        return L
+
+    def hypothesis_log_likelihoods(self, X: Any) -> np.ndarray:
+        """`log_likelihoods` plus a last column for "new", shape (n_windows, n_classes + 1).
+
+        The "new" column is the flat level `new_log_level_` (same units); columns are
+        `hypotheses`, ready for `terrainest.filters.TerrainFilter`. Unusable windows give rows
+        of NaN.
+        """
+        L = self.log_likelihoods(X)
+        new = np.where(np.isnan(L[:, :1]), np.nan, self.new_log_level_)
+        return np.concatenate([L, new], axis=1)
 
     @property
     def hypotheses(self) -> tuple[str, ...]:
-        """Names of the `log_likelihoods` columns: `classes_` then ``"new"``."""
+        """Names of the `hypothesis_log_likelihoods` columns: `classes_` then ``"new"``."""
         self._check_fitted()
         return tuple(self.classes_.tolist()) + ("new",)
 

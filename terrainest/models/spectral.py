@@ -149,6 +149,19 @@ class SpectralFeatureClassifier(ClassifierMixin, BaseEstimator):
         X = self._check_fitted(X)
         return self.readout_.predict_proba(self.scaler_.transform(self._features(X)))
 
+    def log_likelihoods(self, X: Any) -> np.ndarray:
+        """Scaled log-likelihoods ``log p(k | x) - log pi_k``, shape (n_windows, n_classes).
+
+        The readout's log posterior divided by the training prior `class_prior_` (natural log,
+        columns in `classes_` order): the likelihood up to a term common to the classes of one
+        window. Rows of windows without a single valid sample are all NaN.
+        """
+        X = self._check_fitted(X)
+        out = self.readout_.predict_log_proba(self.scaler_.transform(self._features(X)))
+        out = out - np.log(self.class_prior_)[None, :]
+        out[np.isnan(X).all(axis=(1, 2))] = np.nan
+        return out
+
     def predict(self, X: Any) -> np.ndarray:
         """Most probable terrain of each window, shape (n_windows,)."""
         proba = self.predict_proba(X)

@@ -212,10 +212,11 @@ def test_keeps_classifying_through_lost_feedback(data):
     assert pred.shape == yte.shape and set(pred) <= set(clf.classes_)
     assert np.mean(pred == yte) >= clean - 0.10
     assert np.all(np.isfinite(clf.predict_proba(Xd)))
-    # a window with no valid sample carries no measurement: prior, uninformative likelihood
+    # a window with no valid sample carries no measurement: prior, all-NaN likelihood row
     Xd[0] = np.nan
     np.testing.assert_allclose(clf.predict_proba(Xd[:1])[0], clf.class_prior_)
-    np.testing.assert_array_equal(clf.log_likelihoods(Xd[:1])[0], 0.0)
+    assert np.all(np.isnan(clf.log_likelihoods(Xd[:2])[0]))
+    assert np.all(np.isfinite(clf.log_likelihoods(Xd[:2])[1]))
     assert clf.predict(Xd[:1])[0] == "unknown"
 
 

@@ -79,8 +79,8 @@ def test_lost_samples(fitted):
     Xd[1, 0, 100:150] = np.nan  # lost motor command: held
     Xd[2, 1, :] = np.nan  # no force at all: no measurement
     ll = model.log_likelihoods(Xd)
-    assert np.all(np.isfinite(ll))
-    np.testing.assert_array_equal(ll[2], 0.0)
+    assert np.all(np.isfinite(ll[[0, 1, 3]]))
+    assert np.all(np.isnan(ll[2]))
     assert np.isnan(model.novelty_score(Xd)[2]) and not model.is_new(Xd)[2]
     assert model.predict(Xd)[2] == "unknown" and model.predict(Xd)[0] in model.classes_
     np.testing.assert_allclose(model.predict_proba(Xd)[2], model.class_prior_)

@@ -157,9 +157,10 @@ def test_regularised_covariance():
 def test_log_likelihoods_are_gaussian_densities_of_the_raw_features(detector, data):
     _, _, Xk, _, Xn = data
     Xs = np.concatenate([Xk[:5], Xn[:5]])
-    L = detector.log_likelihoods(Xs)
+    L = detector.hypothesis_log_likelihoods(Xs)
     assert L.shape == (10, len(detector.classes_) + 1)
     assert detector.hypotheses[-1] == "new"
+    np.testing.assert_array_equal(detector.log_likelihoods(Xs), L[:, :-1])
     F = eigen_features(Xs, log_eigenvalues=True)
     mu, s = detector.readout_.feature_mean_, detector.readout_.feature_scale_
     g = detector.gaussians_
@@ -191,6 +192,8 @@ def test_unusable_window(detector, data):
     assert np.isnan(detector.decision_function(X)[1])
     assert detector.predict(X)[1] == 1
     assert np.all(np.isnan(detector.log_likelihoods(X)[1]))
+    assert np.all(np.isnan(detector.hypothesis_log_likelihoods(X)[1]))
+    assert np.all(np.isnan(detector.predict_proba(X)[1]))
     assert detector.predict_terrain(X)[1] == ""
 
 
