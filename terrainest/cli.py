@@ -389,10 +389,11 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         raise ValueError(f"unknown protocol {args.protocol!r}; choose one of {sorted(PROTOCOLS)}")
     if args.protocol == "model" and args.model is None:
         raise ValueError("--protocol model needs --model FILE (from `terrainest train`) and --data DIR")
+    module = importlib.import_module(PROTOCOLS[args.protocol])
+    kwargs = _protocol_kwargs(args, module.run)
     if args.model is not None and not Path(args.model).exists():
         raise FileNotFoundError(f"no such model file: {args.model}")
-    module = importlib.import_module(PROTOCOLS[args.protocol])
-    result = module.run(**_protocol_kwargs(args, module.run))
+    result = module.run(**kwargs)
     if args.out:
         Path(args.out).write_text(json.dumps(result, indent=2))
     if args.json:

@@ -317,6 +317,8 @@ def test_evaluate_refuses_an_option_the_protocol_does_not_take(fake_protocol, ca
     assert "'fake' does not take --quick" in err and "--seed" in err
     assert main(["evaluate", "--protocol", "fake", "--train-seconds", "5"]) == 2
     assert "--train-seconds" in capsys.readouterr().err
+    assert main(["evaluate", "--protocol", "fake", "--model", "missing.npz"]) == 2
+    assert "'fake' does not take --model" in capsys.readouterr().err
     assert calls == []
 
 
