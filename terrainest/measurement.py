@@ -448,10 +448,9 @@ class SensorModel:
     novelty_min_valid : float, optional
         Windows with a smaller valid fraction give no novelty evidence ("new" column 0); at
         least the lowest of `NOVELTY_LEVELS`. Default: 0.4 with purpose-built novelty features,
-        0.7 with generic ones (spectral features of a window filled across gaps carry the
-        splices: in the ``filter`` protocol, the leg's novelty evidence on known windows under
-        20% dropout beat every known class in 14-17% of windows 40-70% valid, against under 2%
-        of whole windows).
+        0.7 with generic ones: spectral features of a window filled across gaps carry the
+        splices, so a partly lost known window looks new far more often than a whole one
+        (docs/models.md).
     novelty_calibration_windows : int
         Training windows (a seeded subsample) cut at each of `NOVELTY_LEVELS` to calibrate
         the novelty law of partly lost windows.

@@ -106,12 +106,10 @@ class EchoStateClassifier(ClassifierMixin, BaseEstimator):
     n_reservoir : int, default 50
         Hidden neurons (Table 1).
     spectral_radius : float, default 0.5
-        Largest absolute eigenvalue of the recurrent matrix. Seed A does not give it. 0.5 was
-        chosen on HexapodLeg data (six terrains, 60 s per terrain, test seeds unseen, mean of 3
-        reservoirs, one-hot readout): with the per-sample forgetting 0.99 it scored 87.7 %
-        against 82.7 % for 0.9 and 85.9 % for 0.99; with forgetting 1 all three score about
-        88 %. A smaller radius keeps the states closer to a function of the last few inputs,
-        which the short RLS memory estimates with less variance.
+        Largest absolute eigenvalue of the recurrent matrix. Seed A does not give it; 0.5 was
+        chosen on HexapodLeg data (docs/models.md). A smaller radius keeps the states closer to
+        a function of the last few inputs, which the short RLS memory (forgetting 0.99)
+        estimates with less variance.
     leak_rate : float, default 0.9
         ``lambda`` of eq. 1.
     bias : float, default 0.001
@@ -138,9 +136,8 @@ class EchoStateClassifier(ClassifierMixin, BaseEstimator):
         reproduces it: the mean decision value of the terrain's training windows
         (``decision_means_``). The window-averaged output is pulled toward zero during swing,
         when the force carries no terrain information, so the nominal targets ``levels_``
-        themselves would be a biased yardstick (HexapodLeg data, six terrains: 8 % of test
-        windows right with the nominal levels, 58 % with the reproduced ones; the one-hot
-        readout gets 89 %).
+        themselves would be a biased yardstick (docs/models.md compares the two yardsticks and
+        the one-hot readout on HexapodLeg data).
         "onehot": one output per terrain with a one-hot target; ``predict`` is the most
         probable class of ``predict_proba``.
     solver : {"rls", "ridge"}, default "rls"

@@ -44,9 +44,8 @@ class ForwardModelDetector(ClassifierMixin, BaseEstimator):
         Index of the foot force channel (``foot_force``).
     n_reservoir, spectral_radius, leak_rate, bias, input_sparsity, internal_sparsity,
     input_scaling, forgetting, beta, warmup, random_state
-        As in `EchoStateClassifier` (seed A Table 1 defaults; spectral radius 0.5, which on
-        HexapodLeg data classified 97.9 % of test windows against 85.5 % for 0.9, mean of 3
-        reservoirs). One reservoir is shared; each terrain has its own RLS readout ``W_k``
+        As in `EchoStateClassifier` (seed A Table 1 defaults; spectral radius 0.5, chosen on
+        HexapodLeg data, docs/models.md). One reservoir is shared; each terrain has its own RLS readout ``W_k``
         (1, n_reservoir), trained on its windows in time order (forgetting per time step).
     novelty_quantile : float, default 0.99
         ``is_new`` flags windows whose `novelty_score` exceeds this quantile of the training

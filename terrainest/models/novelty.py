@@ -19,33 +19,30 @@ The score is the **squared** distance ``min_k d_k^2`` by default (``distance="sq
   covariance (the eigenvector part lies on a 3-dimensional manifold, but test windows lie on
   it too, so the near-null directions do not inflate distances), the covariance pooled over
   the known classes, the covariance of the whole known data set, and the distance to the
-  nearest training window all give known windows a median distance of 0.6-2.9 and detect 0%
-  of carpet at M_disc = 17.
+  nearest training window; none puts known windows near 17, so none detects carpet there
+  (docs/models.md has the figures).
 - On the squared scale, 17 / 23 / 29 are the 0.85 / 0.97 / 0.996 quantiles of chi-square(12),
   i.e. a threshold that keeps most known windows, as seed B's Table I does (84-92% of known
-  windows kept, 79-87% of carpet detected, falling with M_disc as it does here). The standard
-  tools return exactly this number under the name "Mahalanobis distance": MATLAB's ``mahal``,
+  windows kept, 79-87% of carpet detected, falling with M_disc). The standard tools return
+  exactly this number under the name "Mahalanobis distance": MATLAB's ``mahal``,
   scikit-learn's ``EmpiricalCovariance.mahalanobis`` and R's ``mahalanobis`` all give
-  ``D^2``. We therefore read the paper's M_D as computed by such a tool: eq. 6 without its
-  square root.
+  ``D^2``. The paper's M_D is read as computed by such a tool: eq. 6 without its square
+  root.
 
 Section V-A with a trust bound
 ------------------------------
 Seed B trusts the logistic readout when its largest probability exceeds ``P_disc`` and only
-otherwise looks at the distance. A softmax readout is confident far from its training data:
-on `WhiskerRig` data it calls most carpet windows "floor" with p > 0.7, so the literal rule
-detects only about 40% of carpet at any M_disc. Here (``rule="seed"``) the readout is trusted
-above ``p_disc`` only while the window is also within a looser bound ``m_trust`` (default
-``1.25 m_disc``, same units): confident windows between ``m_disc`` and ``m_trust`` are kept
-as known, windows beyond ``m_trust`` are new whatever the readout says. ``m_trust=inf`` is the
-literal section V-A rule, ``m_trust=m_disc`` (or ``rule="distance"``) is eq. 7 alone. The
-factor 1.25 was chosen on simulation seed 0 (train and test) and checked on fresh seeds 1-3
-(`terrainest.evaluation.seed_b.m_disc_scale_study`, `detection_rates`): with carpet held out
-at M_disc = 17, factors 1 / 1.25 / 1.5 / 2 / inf detect 98 / 91 / 84 / 54 / 43% of carpet and
-flag 8.6 / 8.0 / 7.0 / 5.6 / 2.8% of known windows on seed 0; 1.25 keeps the readout's say on
-borderline known windows while staying well above 80% detection. On fresh seeds 1 / 2 / 3
-factor 1.25 gives 93 / 91 / 94% of carpet detected and 5.8 / 5.6 / 8.8% of known windows
-flagged (1.5 would give 82 / 81 / 86%, too close to the issue's 80%).
+otherwise looks at the distance. A softmax readout is confident far from its training data
+(on `WhiskerRig` data it calls most carpet windows "floor" with p > 0.7), so the literal rule
+misses most of a never-seen terrain at any M_disc. Here (``rule="seed"``) the readout is
+trusted above ``p_disc`` only while the window is also within a looser bound ``m_trust``
+(default ``TRUST_FACTOR * m_disc`` = ``1.25 m_disc``, same units): confident windows between
+``m_disc`` and ``m_trust`` are kept as known, windows beyond ``m_trust`` are new whatever the
+readout says. ``m_trust=inf`` is the literal section V-A rule, ``m_trust=m_disc`` (or
+``rule="distance"``) is eq. 7 alone. The factor keeps the readout's say on borderline known
+windows while detecting most of a held-out terrain; how it was chosen, with the detection
+rates of the alternatives (`terrainest.evaluation.seed_b.detection_rates`), is in
+docs/models.md.
 
 The pure functions (`class_gaussians`, `mahalanobis`, `mahalanobis_to_classes`,
 `novelty_score`, `gaussian_log_densities`, `new_log_level`, `novelty_decision`,
@@ -412,8 +409,8 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
     log_eigenvalues : bool, default True
         Work on ``[R_vec, log(R_val + 1e-12)]`` (readout and Gaussians). The eigenvalues are
         variances whose spread within a terrain is multiplicative; raw, they are heavy-tailed
-        and the Gaussian class model fails (on `WhiskerRig` data, carpet held out: ROC AUC of
-        the distance 0.69 raw, 0.96 with the log). ``False`` is seed B's feature vector.
+        and the Gaussian class model fits them badly, so the distance separates a held-out
+        terrain far less well (docs/models.md). ``False`` is seed B's feature vector.
     rule : {"seed", "distance"}, default "seed"
         ``"seed"``: section V-A (a readout probability above `p_disc` means known while the
         score is at most `m_trust`, otherwise eq. 7); ``"distance"``: eq. 7 alone
@@ -448,9 +445,8 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
     `predict` is ``+1`` (known) where `decision_function` >= 0 and ``-1`` (new) otherwise, so
     the two always agree. See the module docstring for why `m_disc` is on the squared scale
     by default and for the trust bound `m_trust` (`m_disc_for_acceptance` gives a chi-square
-    calibrated value). On `WhiskerRig` data the defaults (M_disc = 17, p_disc = 0.7, squared,
-    m_trust = 21.25) detect 91-94% of held-out carpet and flag 6-9% of known windows (fresh
-    seeds 1-3). For a Bayesian filter use `hypothesis_log_likelihoods`: densities on an
+    calibrated value); docs/models.md gives the detection rates of the defaults on
+    `WhiskerRig` data. For a Bayesian filter use `hypothesis_log_likelihoods`: densities on an
     absolute scale, one column per known class (`log_likelihoods`) and a last column for
     "new".
     """
