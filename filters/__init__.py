@@ -24,8 +24,10 @@ from terrainest.filters.disturbance import DisturbanceFlags, DisturbanceObserver
 from terrainest.filters.excursion import ExcursionDetector
 from terrainest.filters.hmm import (
     HMMPosterior,
+    ForwardStep,
     HMMSmoothed,
     check_transition_matrix,
+    forward_step,
     fixed_lag_smoother,
     hmm_filter,
     hmm_smoother,
@@ -44,12 +46,21 @@ from terrainest.filters.likelihood import (
 from terrainest.filters.looks import (look_prior, new_loglik, predict_look_counts, predict_looks,
                                       urn_looks)
 from terrainest.filters.properties import PropertyFilter, gaussian_mixture_moments
-from terrainest.filters.terrain_filter import NEW, TerrainFilter, filter_update_benchmark
+from terrainest.filters.terrain_filter import NEW, TerrainFilter
+from terrainest.filters.fuse import (FusionFilter, FusionParams, FusionState, WindowMeasurement,
+                                     WindowTerms, fuse_step, fuse_terms)
+from terrainest.filters.change import (STATISTICS, ChangeDetector, CusumParams, CusumResult,
+                                       CusumState, cusum, cusum_init, cusum_params, cusum_step,
+                                       cusum_threshold)
 
 __all__ = [
     "HMMPosterior", "HMMSmoothed", "hmm_filter", "hmm_smoother", "fixed_lag_smoother", "p_stay",
     "sticky_transition_matrix", "stationary_distribution", "check_transition_matrix",
-    "TerrainFilter", "NEW", "filter_update_benchmark",
+    "TerrainFilter", "NEW", "forward_step", "ForwardStep",
+    "WindowMeasurement", "FusionParams", "FusionState", "WindowTerms", "fuse_terms", "fuse_step",
+    "FusionFilter",
+    "ChangeDetector", "cusum", "cusum_step", "cusum_init", "cusum_params", "cusum_threshold",
+    "CusumParams", "CusumState", "CusumResult", "STATISTICS",
     "posterior_to_loglik", "novelty_loglik_ratio", "combine_new_hypothesis", "floor_loglik",
     "temper", "measurement_loglik",
     "DisturbanceObserver", "DisturbanceFlags", "ExcursionDetector",

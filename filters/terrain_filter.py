@@ -31,7 +31,7 @@ from terrainest.filters.hmm import (
     sticky_transition_matrix,
 )
 
-__all__ = ["TerrainFilter", "NEW", "filter_update_benchmark"]
+__all__ = ["TerrainFilter", "NEW"]
 
 #: Name of the "new terrain" hypothesis (reserved: not allowed as a class name).
 NEW = "new"
@@ -331,46 +331,3 @@ class TerrainFilter:
 
     def __repr__(self) -> str:
         return f"TerrainFilter(classes={self.classes!r}, new_terrain={self.new_terrain})"
-
-
-def filter_update_benchmark(n_hypotheses: int = 12, n_updates: int = 20000, repeats: int = 5,
-                            random_state=0) -> dict:
-    """Time one :meth:`TerrainFilter.update` (a benchmark, not a test).
-
-    Parameters
-    ----------
-    n_hypotheses : int
-        H (classes plus "new").
-    n_updates : int
-        Updates per repeat.
-    repeats : int
-        Repeats; the best one is reported (least disturbed by other processes).
-    random_state : int, Generator or None
-        Seed of the random log-likelihoods (normal, scale 3 nats; 5% missing rows).
-
-    Returns
-    -------
-    dict
-        ``filter_update_us`` (median repeat, microseconds per update), ``filter_update_us_best``
-        and the arguments.
-    """
-    if n_hypotheses < 2 or n_updates < 1 or repeats < 1:
-        raise ValueError("n_hypotheses must be >= 2 and n_updates, repeats >= 1")
-    rng = as_generator(random_state)
-    f = TerrainFilter([f"c{i}" for i in range(n_hypotheses - 1)])
-    L = 3.0 * rng.standard_normal((n_updates, n_hypotheses))
-    rows = [None if rng.random() < 0.05 else r for r in L]
-    times = []
-    for _ in range(repeats):
-        f.reset()
-        t0 = time.perf_counter()
-        for r in rows:
-            f.update(r)
-        times.append((time.perf_counter() - t0) / n_updates * 1e6)
-    return {
-        "filter_update_us": float(np.median(times)),
-        "filter_update_us_best": float(min(times)),
-        "n_hypotheses": int(n_hypotheses),
-        "n_updates": int(n_updates),
-        "repeats": int(repeats),
-    }

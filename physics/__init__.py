@@ -13,6 +13,7 @@ from terrainest.physics.terrain import (
     get_terrain,
     gibson_ashby_foam,
 )
+from terrainest.physics.faults import Fault
 from terrainest.physics.sensors import FAULT_KINDS, HallSensor, fault_mask, inject_faults, quantise
 from terrainest.physics.profiles import GroundProfile, ground_profile, path_profile
 from terrainest.physics.whisker import WhiskerRig, whisker_eigenfrequencies, whisker_real_time_factor
@@ -29,6 +30,7 @@ __all__ = [
     "HallSensor",
     "quantise",
     "inject_faults",
+    "Fault",
     "fault_mask",
     "FAULT_KINDS",
     "GroundProfile",

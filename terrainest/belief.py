@@ -2,25 +2,14 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["BeliefTrace", "PROPERTY_NAMES", "catalogue_properties"]
+from terrainest.catalogue import PROPERTY_NAMES
 
-PROPERTY_NAMES = ("log10_stiffness", "damping", "roughness_rms")
-
-
-def catalogue_properties(name: str) -> np.ndarray | None:
-    """``[log10 youngs_modulus (Pa), damping (s/m), roughness_rms (m)]`` of a catalogue terrain."""
-    from terrainest.physics.terrain import TERRAINS
-
-    terrain = TERRAINS.get(name)
-    if terrain is None:
-        return None
-    return np.array([math.log10(terrain.youngs_modulus), terrain.damping, terrain.roughness_rms])
+__all__ = ["BeliefTrace", "PROPERTY_NAMES", "trace_from_rows"]
 
 
 @dataclass
@@ -47,7 +36,12 @@ class BeliefTrace:
         Filtered physical properties `PROPERTY_NAMES` (NaN when unknown).
     properties_std : ndarray, shape (n_windows, 3)
     events : list of dict
-        Classes created on the way (window index, time, name, estimated properties).
+        Classes created or retrained on the way (window index, time, name, kind, estimated
+        properties).
+    created : list of dict
+        Every class created on the way: ``name``, ``windows`` (sensor -> ndarray (n,
+        n_channels, length), its training windows) and ``properties`` (ndarray (3,) or None);
+        `TerrainEstimator.adopt` takes them in.
     """
 
     t: np.ndarray
@@ -61,6 +55,7 @@ class BeliefTrace:
     properties_std: np.ndarray
     property_names: tuple[str, ...] = PROPERTY_NAMES
     events: list[dict[str, Any]] = field(default_factory=list)
+    created: list[dict[str, Any]] = field(default_factory=list)
 
     def accuracy(self, *, settle: float = 0.0, known: Sequence[str] | None = None) -> float:
         """Fraction of labelled windows whose MAP equals the truth, skipping `settle` seconds
@@ -87,3 +82,43 @@ class BeliefTrace:
                 start = self.t[k - 1]
             out[k] = self.t[k] - start
         return out
+
+
+def _widen(vec: np.ndarray, H: int, new_terrain: bool) -> np.ndarray:
+    """A row over the hypotheses of its window, padded to the trace's `H` (classes created later
+    get 0; "new" stays last)."""
+    full = np.zeros(H)
+    if new_terrain:
+        full[: vec.size - 1] = vec[:-1]
+        full[-1] = vec[-1]
+    else:
+        full[: vec.size] = vec
+    return full
+
+
+def trace_from_rows(t: np.ndarray, truth: np.ndarray, rows: list[dict], sensors: Sequence[str],
+                    hypotheses: Sequence[str], new_terrain: bool,
+                    created: list[dict[str, Any]] | None = None) -> BeliefTrace:
+    """A `BeliefTrace` from the estimator's per-window rows (``posterior``, ``map``, ``event``,
+    ``property_mean``, ``property_std``, and per sensor ``loglik`` and ``weight``)."""
+    H, n = len(hypotheses), len(rows)
+    probs = np.array([_widen(r["posterior"], H, new_terrain) for r in rows]) if rows else np.zeros((0, H))
+    sensor_probs, reliability = {}, {}
+    for s in sensors:
+        sp = np.full((n, H), np.nan)
+        for k, r in enumerate(rows):
+            ll = r["loglik"].get(s)
+            if ll is not None and not np.isnan(ll).all():
+                p = np.exp(ll - ll.max())
+                sp[k] = _widen(p / p.sum(), H, new_terrain)
+        sensor_probs[s] = sp
+        reliability[s] = np.array([r["weight"].get(s, 0.0) for r in rows])
+    return BeliefTrace(
+        t=t, hypotheses=tuple(hypotheses), probs=probs,
+        map=np.array([r["map"] for r in rows], dtype=str), truth=np.asarray(truth).astype(str),
+        sensor_probs=sensor_probs, reliability=reliability,
+        properties=np.array([r["property_mean"] for r in rows]).reshape(n, len(PROPERTY_NAMES)),
+        properties_std=np.array([r["property_std"] for r in rows]).reshape(n, len(PROPERTY_NAMES)),
+        events=[r["event"] for r in rows if r["event"] is not None],
+        created=list(created or []),
+    )

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from terrainest.filters.hmm import hmm_filter, stationary_distribution, sticky_transition_matrix
-from terrainest.filters.terrain_filter import TerrainFilter, filter_update_benchmark
+from terrainest.filters.terrain_filter import TerrainFilter
 
 
 def _brute_force_streaming(p0, A, L):
@@ -189,12 +189,6 @@ def test_million_streaming_updates_stay_finite_and_normalised():
             worst = max(worst, abs(p.sum() - 1))
     assert worst < 1e-12
     assert np.all(np.isfinite(f.posterior))
-
-
-def test_benchmark_function_reports_microseconds():
-    out = filter_update_benchmark(n_hypotheses=12, n_updates=200, repeats=2)
-    assert set(out) >= {"filter_update_us", "filter_update_us_best", "n_hypotheses"}
-    assert 0 < out["filter_update_us_best"] <= out["filter_update_us"]
 
 
 def test_batch_run_equals_streaming_updates():

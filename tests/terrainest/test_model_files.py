@@ -133,7 +133,7 @@ def test_fitted_terrain_estimator_with_created_class(tmp_path):
     est = TerrainEstimator(sensors={"s": terrainest.SpectralFeatureClassifier(n_bands=8)}, window=1.0,
                            min_new_windows=10, retrain_every=5, random_state=0)
     est.fit({"s": [synth([(k, 90.0)], i) for i, k in enumerate("abc")]})
-    est.run({"s": synth([("a", 5.0), ("d", 30.0)], 7)})
+    est.adopt(est.run({"s": synth([("a", 5.0), ("d", 30.0)], 7)}))
     assert "new_1" in est.classes_
     back = load_model(save_model(est, tmp_path / "est.npz"))
     course = {"s": synth([("d", 10.0), ("b", 10.0)], 9)}

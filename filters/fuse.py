@@ -1,0 +1,278 @@
+"""Fusion of several sensors' window measurements in one terrain-filter step, as pure functions.
+
+The hidden state is the terrain hypothesis ``z`` (the known classes, then ``"new"``) and, under
+``"new"``, each sensor's *look* of the never-seen terrain (`terrainest.filters.looks`). One step
+takes the filtered belief of the last window and every sensor's `WindowMeasurement` of this one:
+
+1. predict ``p^ = A.T p`` (rows of `FusionParams.transition` are "from" states);
+2. per sensor: its reliability ``r = min(valid, p^ . observed)`` (the valid-sample fraction and the
+   disturbance observers' reliability expected under the predicted belief); a window the pooled
+   observer finds disturbed gives no novelty evidence (its "new" entry is set to 0); the row is
+   floored (`terrainest.filters.floor_loglik`: one window moves the log-odds by at most
+   ``log(1/floor)``) and tempered by ``w = clip(weight * r, 0, 1)``;
+3. under "new", each sensor's row is scored under its predicted look belief, which the window
+   then updates (a held look, ``look_memory``, or a Polya urn over the visit's mix, ``look_mix``);
+4. the tempered rows are summed and the sum corrects ``p^`` by `terrainest.filters.forward_step`
+   (the same correction `hmm_filter` and `TerrainFilter` use).
+
+With one sensor, weight 1, full reliability, no floor and no looks this is exactly the HMM forward
+step (tested against `hmm_filter`); with looks it is the assumed-density filter of
+`terrainest.filters.looks`. `FusionFilter` is the thin stateful class over `fuse_step`.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping, NamedTuple, Sequence
+
+import numpy as np
+
+from terrainest.filters.hmm import check_transition_matrix, forward_step, stationary_distribution
+from terrainest.filters.likelihood import floor_loglik
+from terrainest.filters.looks import new_loglik, predict_look_counts, predict_looks, urn_looks
+
+__all__ = ["WindowMeasurement", "FusionParams", "FusionState", "WindowTerms", "fuse_terms",
+           "fuse_step", "FusionFilter", "missing_measurement"]
+
+
+class WindowMeasurement(NamedTuple):
+    """What one sensor's front end says about one window.
+
+    Attributes
+    ----------
+    t : float
+        End time of the window (s).
+    loglik : ndarray, shape (H,)
+        ``log p(window | z = h)`` per hypothesis (nats, any common offset); all NaN when the
+        sensor could not score the window (lost).
+    valid : float
+        Fraction in [0, 1] of the window's samples that were measured (not lost, not cut out).
+    observed : ndarray, shape (H,), or None
+        The disturbance observers' reliability in [0, 1] of the window under each hypothesis
+        (the last entry, under "new", is the pooled observer's); None without observers.
+    novelty : float
+        The sensor's own log-likelihood ratio of "new" against the best known class (nats; NaN
+        when lost), for reporting.
+    """
+
+    t: float
+    loglik: np.ndarray
+    valid: float
+    observed: np.ndarray | None
+    novelty: float
+
+
+def missing_measurement(t: float, n_hypotheses: int) -> WindowMeasurement:
+    """A window with no information (lost sensor)."""
+    return WindowMeasurement(float(t), np.full(n_hypotheses, np.nan), 0.0, None, float("nan"))
+
+
+class FusionParams(NamedTuple):
+    """Fixed parameters of the fusion step.
+
+    Attributes
+    ----------
+    transition : ndarray, shape (H, H)
+        Row-stochastic terrain transition matrix (rows are "from" states).
+    new_terrain : bool
+        The last hypothesis is "new".
+    floor : float
+        Likelihood floor in (0, 1).
+    weights : dict of str -> float
+        Per-sensor tempering exponent (fusion weight) in [0, 1].
+    look_priors : dict of str -> ndarray (H,) or None
+        Per sensor, the log prior of a never-seen terrain's looks (``[like class 0, ..., like
+        none]``, `terrainest.filters.look_prior`); None for a sensor scored without looks.
+    look_mix : float or None
+        Concentration of the Polya urn of looks; None to hold one look (`look_memory`).
+    look_memory : float
+        Probability that a held look is kept from one window to the next.
+    novelty_min_reliability : float
+        Windows the pooled observer finds less reliable than this give no novelty evidence.
+    """
+
+    transition: np.ndarray
+    new_terrain: bool = True
+    floor: float = 0.05
+    weights: Mapping[str, float] = {}
+    look_priors: Mapping[str, np.ndarray | None] = {}
+    look_mix: float | None = 1.0
+    look_memory: float = 0.0
+    novelty_min_reliability: float = 0.95
+
+
+class WindowTerms(NamedTuple):
+    """The parts of one fusion step, for diagnostics and the belief trace.
+
+    Attributes
+    ----------
+    total : ndarray, shape (H,), or None
+        Sum of the tempered rows (None when no sensor contributed).
+    rows : dict of str -> ndarray (H,)
+        Each sensor's floored, untempered row (its own view; "new" scored under its looks).
+    weights : dict of str -> float
+        The tempering exponent each sensor's window received (0 when lost).
+    """
+
+    total: np.ndarray | None
+    rows: dict[str, np.ndarray]
+    weights: dict[str, float]
+
+
+class FusionState(NamedTuple):
+    """The filter's state after a step.
+
+    Attributes
+    ----------
+    probs : ndarray, shape (H,)
+        ``p(z_t | windows_{1:t})``.
+    looks : dict of str -> ndarray (H,)
+        Per sensor with looks: the visit's soft look counts (`look_mix`) or the filtered log
+        belief over the held look (`look_memory`).
+    terms : WindowTerms or None
+        How the step that made this state was composed (None before any step).
+    """
+
+    probs: np.ndarray
+    looks: dict[str, np.ndarray]
+    terms: WindowTerms | None = None
+
+
+def _reliability(m: WindowMeasurement, predicted: np.ndarray, new_terrain: bool) -> tuple[float, float]:
+    """The window's reliability and how undisturbed the pooled observer finds it."""
+    valid = float(m.valid)
+    if m.observed is None:
+        return valid, valid
+    observed = float(predicted @ m.observed)
+    # Whether to withhold novelty evidence is judged under "new", by the pooled observer: what
+    # the current terrain's observer flags may be the new terrain's texture. The observer counts
+    # lost samples too, which the novelty model already allows for.
+    judged = float(m.observed[-1]) if new_terrain else observed
+    return min(valid, observed), min(1.0, judged + (1.0 - valid))
+
+
+def _predicted_looks(state: FusionState, sensor: str, prior: np.ndarray, params: FusionParams,
+                     stay: float, enter: float) -> tuple[np.ndarray, np.ndarray]:
+    """(predicted log look belief, the look state to keep if the window is not measured)."""
+    if params.look_mix is not None:
+        counts = predict_look_counts(state.looks.get(sensor), prior.size, stay, enter)
+        return urn_looks(prior, counts, float(params.look_mix)), counts
+    q = predict_looks(state.looks.get(sensor), prior, stay, enter, float(params.look_memory))
+    return q, q
+
+
+def fuse_terms(state: FusionState, measurements: Mapping[str, WindowMeasurement],
+               params: FusionParams) -> tuple[np.ndarray, WindowTerms, dict[str, np.ndarray]]:
+    """Steps 1-3 of the module docstring: the predicted belief, the window's terms and the
+    sensors' updated look states.
+
+    Returns
+    -------
+    predicted : ndarray, shape (H,)
+    terms : WindowTerms
+    looks : dict of str -> ndarray
+    """
+    A = params.transition
+    post = state.probs
+    predicted = post @ A
+    stay = enter = 0.0
+    if params.new_terrain:  # the mass that stays on a new terrain and that enters one
+        stay, enter = float(post[-1] * A[-1, -1]), float(post[:-1] @ A[:-1, -1])
+    total = np.zeros(post.size)
+    present = False
+    rows, weights, looks = {}, {}, dict(state.looks)
+    for s, m in measurements.items():
+        prior = params.look_priors.get(s)
+        q_pred = None
+        if prior is not None:
+            q_pred, looks[s] = _predicted_looks(state, s, prior, params, stay, enter)
+        ll = np.asarray(m.loglik, dtype=float)
+        if np.isnan(ll).all():
+            rows[s], weights[s] = ll, 0.0
+            continue
+        rel, undisturbed = _reliability(m, predicted, params.new_terrain)
+        ll = ll.copy()
+        if params.new_terrain and undisturbed < params.novelty_min_reliability:
+            ll[-1] = 0.0  # a bumped or stuck window looks unusual: no novelty evidence
+        ll = floor_loglik(ll, params.floor)
+        w = float(np.clip(params.weights.get(s, 1.0) * rel, 0.0, 1.0))
+        contribution = w * ll
+        if q_pred is not None and w > 0:
+            # the window under each look: like class k, class k's; like none, the novelty
+            contribution[-1], log_q = new_loglik(q_pred, contribution)
+            looks[s] = looks[s] + w * np.exp(log_q) if params.look_mix is not None else log_q
+            ll[-1] = new_loglik(q_pred, ll)[0]  # the sensor's own view, untempered
+        rows[s], weights[s] = ll, w
+        if w > 0:
+            total += contribution
+            present = True
+    return predicted, WindowTerms(total if present else None, rows, weights), looks
+
+
+def fuse_step(state: FusionState, measurements: Mapping[str, WindowMeasurement],
+              params: FusionParams) -> tuple[FusionState, float]:
+    """One filter step over every sensor's measurement of a window.
+
+    Parameters
+    ----------
+    state : FusionState
+        After the last window.
+    measurements : dict of str -> WindowMeasurement
+        This window, per sensor (any subset; a lost window has an all-NaN `loglik`).
+    params : FusionParams
+
+    Returns
+    -------
+    state : FusionState
+        After this window (`terms` says how it was composed).
+    log_normaliser : float
+        ``log p(window | earlier windows)`` up to the rows' offsets (0 when nothing was
+        measured or the window was rejected).
+    """
+    predicted, terms, looks = fuse_terms(state, measurements, params)
+    step = forward_step(predicted, terms.total)
+    return FusionState(step.probs, looks, terms), step.log_normaliser
+
+
+class FusionFilter:
+    """A thin stateful class over `fuse_step`.
+
+    Parameters
+    ----------
+    params : FusionParams
+    initial_probs : array_like, shape (H,), optional
+        Belief before the first window; default the stationary law of the transition matrix
+        (so windows without measurements leave the belief where it is).
+    """
+
+    def __init__(self, params: FusionParams, initial_probs: Sequence[float] | None = None) -> None:
+        A = check_transition_matrix(params.transition)
+        self.params = params._replace(transition=A)
+        p0 = stationary_distribution(A) if initial_probs is None else np.asarray(initial_probs, float)
+        if p0.shape != (A.shape[0],) or not np.isclose(p0.sum(), 1.0) or (p0 < 0).any():
+            raise ValueError(f"initial_probs must be {A.shape[0]} probabilities summing to 1")
+        self.state = FusionState(p0.copy(), {})
+        self.marginal_loglik = 0.0
+
+    @property
+    def posterior(self) -> np.ndarray:
+        """The current belief over the hypotheses, shape (H,) (a copy)."""
+        return self.state.probs.copy()
+
+    def update(self, measurements: Mapping[str, WindowMeasurement]) -> np.ndarray:
+        """Advance one window; returns the new posterior (a copy)."""
+        self.state, lz = fuse_step(self.state, measurements, self.params)
+        self.marginal_loglik += lz
+        return self.posterior
+
+    def grow(self, params: FusionParams) -> "FusionFilter":
+        """Add a known class before "new" (an auto-labelled terrain): the mass of "new" moves to
+        it, "new" restarts at 0, and every look starts from its prior again."""
+        A = check_transition_matrix(params.transition)
+        p = self.state.probs
+        if A.shape[0] != p.size + 1:
+            raise ValueError(f"the grown transition matrix must be {p.size + 1} x {p.size + 1}, "
+                             f"got {A.shape}")
+        grown = np.concatenate([p[:-1], p[-1:], [0.0]]) if params.new_terrain else np.append(p, 0.0)
+        self.params = params._replace(transition=A)
+        self.state = FusionState(grown, {})
+        return self

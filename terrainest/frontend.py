@@ -1,0 +1,247 @@
+"""One sensor's front end: raw samples of a window to a `terrainest.filters.WindowMeasurement`.
+
+A window is measured from a *block*: the window's own samples preceded by a lead-in of
+`LEAD_IN` seconds, so that the disturbance observers' filters settle before the window starts.
+The block is all the front end sees, in `TerrainEstimator.run` (every block of a recording at
+once) and in `TerrainEstimator.step` (each block as the stream completes it) alike, so the two
+give the same measurements. Per block:
+
+1. bumps are found in the block from its first recorded sample (an
+   `terrainest.filters.ExcursionDetector` and the pooled `terrainest.filters.DisturbanceObserver`)
+   and cut out (marked lost), as they were in the training windows;
+2. the observers give the window's reliability under every hypothesis (each known terrain's
+   observer, the pooled one under "new" and created classes; `terrainest.reliability`);
+3. the measurement model (`terrainest.measurement.SensorModel`) gives the log-likelihood of the
+   cut window per known class and of "new", in the estimator's class order.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from terrainest.filters.fuse import WindowMeasurement
+from terrainest.filters.looks import look_prior
+from terrainest.recording import Recording
+from terrainest.reliability import observed_reliability, observer_keys
+
+__all__ = ["LEAD_IN", "SensorFrontEnd", "recording_blocks", "BlockStream", "bump_mask"]
+
+#: Seconds of signal before a window that the disturbance observers see first.
+LEAD_IN = 1.0
+
+
+def recording_blocks(rec: Recording, starts: np.ndarray, length: int, lead: int) -> np.ndarray:
+    """The blocks of `rec` for windows beginning at times `starts` (s).
+
+    Returns
+    -------
+    ndarray, shape (n_windows, n_channels, lead + length)
+        From `lead` samples before the first sample at or after each start; samples before the
+        recording or past its end are NaN.
+    """
+    first = np.searchsorted(rec.t, starts - 1e-9 / rec.sample_rate, side="left")
+    idx = first[:, None] + np.arange(-lead, length)[None, :]
+    inside = (idx >= 0) & (idx < rec.n_samples)
+    X = rec.signals[np.clip(idx, 0, rec.n_samples - 1)].transpose(0, 2, 1).copy()
+    X[np.broadcast_to(~inside[:, None, :], X.shape)] = np.nan
+    return X
+
+
+def bump_mask(signals: np.ndarray, exciser: Any, pooled: Any = None,
+              pooled_flags: Any = None) -> np.ndarray:
+    """Time steps of `signals` (n, c) to cut out as bumps, shape (n,) bool: those the
+    `exciser` flags and those the `pooled` observer flags as bumps (`pooled_flags`: its flags
+    over `signals` if computed already). None cut without an exciser."""
+    bad = np.zeros(signals.shape[0], dtype=bool)
+    if exciser is None:
+        return bad
+    bad |= exciser.flags(signals)
+    if pooled_flags is None and pooled is not None:
+        pooled_flags = pooled.flags(signals)
+    if pooled_flags is not None:
+        bad |= pooled_flags.bump.any(axis=1)
+    return bad
+
+
+class SensorFrontEnd:
+    """The fitted pipeline of one sensor, from a block of samples to a window measurement.
+
+    Parameters
+    ----------
+    model : SensorModel
+        Fitted measurement model.
+    classes : tuple of str
+        The estimator's known classes (the order of the measurement's entries).
+    sample_rate : float
+        Hz.
+    window : float
+        Window length in s.
+    observers : dict of str -> DisturbanceObserver
+        One per known terrain and the pooled one (key ``""``); empty for none.
+    exciser : ExcursionDetector or None
+        Cuts bumps out before measuring (with the pooled observer's bumps).
+    new_terrain : bool
+        The measurements carry a "new" entry.
+    looks : bool
+        The filter scores "new" under the sensor's looks of a never-seen terrain: the "new"
+        entry is then the evidence of looking like no known class (`look_alike=0`).
+    """
+
+    _SAVED = ("model", "classes", "sample_rate", "window", "observers", "exciser", "new_terrain",
+              "looks")
+
+    def __init__(self, *, model: Any, classes: Sequence[str], sample_rate: float, window: float,
+                 observers: Mapping[str, Any] | None = None, exciser: Any = None,
+                 new_terrain: bool = True, looks: bool = False) -> None:
+        self.model = model
+        self.classes = tuple(classes)
+        self.sample_rate = float(sample_rate)
+        self.window = float(window)
+        self.observers = dict(observers or {})
+        self.exciser = exciser
+        self.new_terrain = bool(new_terrain)
+        self.looks = bool(looks)
+
+    @property
+    def length(self) -> int:
+        """Samples per window."""
+        return max(1, int(round(self.window * self.sample_rate)))
+
+    @property
+    def lead(self) -> int:
+        """Samples of lead-in before a window."""
+        return int(round(LEAD_IN * self.sample_rate))
+
+    @property
+    def hypotheses(self) -> tuple[str, ...]:
+        return self.classes + (("new",) if self.new_terrain else ())
+
+    def with_model(self, model: Any, classes: Sequence[str]) -> "SensorFrontEnd":
+        """The same front end with another model and class list (a created class)."""
+        return SensorFrontEnd(model=model, classes=classes, sample_rate=self.sample_rate,
+                              window=self.window, observers=self.observers, exciser=self.exciser,
+                              new_terrain=self.new_terrain, looks=self.looks)
+
+    def look_prior(self) -> np.ndarray | None:
+        """Log prior of a never-seen terrain's looks to this sensor, or None without looks."""
+        if not (self.looks and self.new_terrain):
+            return None
+        nov = self.model.novelty_
+        order = [list(self.model.classes_).index(k) for k in self.classes]
+        return look_prior(self.model.class_prior_[order], 1.0 if nov is None else nov.look_alike)
+
+    # -- bumps ----------------------------------------------------------------------------------
+    def cut_mask(self, signals: np.ndarray, pooled_flags: Any = None) -> np.ndarray:
+        """`bump_mask` of `signals` (n, c) with this front end's exciser and pooled observer."""
+        return bump_mask(signals, self.exciser, self.observers.get(""), pooled_flags)
+
+    def _cut_block(self, block: np.ndarray) -> tuple[np.ndarray, Any]:
+        """(cut mask over the block, the pooled flags to reuse or None) for one (c, n) block."""
+        sig = block.T
+        cut = np.zeros(sig.shape[0], dtype=bool)
+        valid = ~np.isnan(sig).all(axis=1)  # before the recording began: all NaN
+        if self.exciser is None or not valid.any():
+            return cut, None
+        first = int(np.argmax(valid))
+        pooled = self.observers.get("")
+        fl = None if pooled is None else pooled.flags(sig[first:])
+        cut[first:] = self.cut_mask(sig[first:], fl)
+        return cut, (fl if first <= self.lead else None)
+
+    # -- measuring ------------------------------------------------------------------------------
+    def measure(self, blocks: np.ndarray, t: np.ndarray) -> tuple[list[WindowMeasurement], np.ndarray]:
+        """Measure windows given as blocks.
+
+        Parameters
+        ----------
+        blocks : ndarray, shape (n, n_channels, lead + length)
+            Raw samples (NaN = lost or before the recording), uncut.
+        t : ndarray, shape (n,)
+            End time of each window (s).
+
+        Returns
+        -------
+        measurements : list of WindowMeasurement
+        windows : ndarray, shape (n, n_channels, length)
+            The windows as measured (bumps cut out, NaN).
+        """
+        n = blocks.shape[0]
+        cuts = np.zeros((n, blocks.shape[2]), dtype=bool)
+        pooled: list[Any] = [None] * n
+        for i in range(n):
+            cuts[i], pooled[i] = self._cut_block(blocks[i])
+        panels = np.where(cuts[:, None, :], np.nan, blocks)[:, :, self.lead:]
+        observed = None
+        if self.observers:
+            observed = observed_reliability(self.observers, observer_keys(self.observers,
+                                                                          self.hypotheses),
+                                            blocks, self.length, cuts, pooled)
+        ll, valid = self._loglik(panels)
+        novelty = np.full(n, np.nan)
+        if self.new_terrain:
+            with np.errstate(invalid="ignore"):
+                novelty = ll[:, -1] - np.max(ll[:, :-1], axis=1)
+        return [WindowMeasurement(float(t[i]), ll[i], float(valid[i]),
+                                  None if observed is None else observed[i], float(novelty[i]))
+                for i in range(n)], panels
+
+    def _loglik(self, panels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(log-likelihoods (n, H) in the estimator's order with NaN rows where missing, valid
+        fractions (n,))."""
+        model = self.model
+        if self.looks and self.new_terrain and model.novelty_ is not None:
+            # the "new" entry is the evidence of looking like no known class; the chance of
+            # looking like one is the filter's look prior
+            ll, valid = model.log_likelihoods(panels, look_alike=0.0)
+        else:
+            ll, valid = model.log_likelihoods(panels)
+        order = [list(model.classes_).index(k) for k in self.classes]
+        ll = np.concatenate([ll[:, order], ll[:, -1:]], axis=1)
+        if not self.new_terrain:
+            ll = ll[:, :-1]
+        missing = np.isnan(ll).all(axis=1)
+        ll = np.where(np.isnan(ll), 0.0, ll)
+        ll[missing] = np.nan
+        return ll, valid
+
+
+class BlockStream:
+    """Samples of one sensor as they arrive, cut into the blocks `SensorFrontEnd.measure` takes.
+
+    Window ``k`` starts at sample ``ceil(k hop fs)`` of the stream; its block holds the `lead`
+    samples before it (NaN before the stream began) and its `length` samples.
+    """
+
+    def __init__(self, *, n_channels: int, sample_rate: float, hop: float, length: int,
+                 lead: int) -> None:
+        self.sample_rate, self.hop, self.length, self.lead = float(sample_rate), float(hop), length, lead
+        self._history = np.full((lead, n_channels), np.nan)
+        self._stream = np.zeros((0, n_channels))
+        self._dropped = 0
+
+    def start(self, k: int) -> int:
+        """Sample index of window `k`'s first sample."""
+        return int(math.ceil(k * self.hop * self.sample_rate - 1e-9))
+
+    def push(self, samples: np.ndarray) -> None:
+        self._stream = np.concatenate([self._stream, samples])
+
+    def ready(self, k: int) -> bool:
+        return self._stream.shape[0] >= self.start(k) - self._dropped + self.length
+
+    def block(self, k: int) -> np.ndarray:
+        """Window `k`'s block, shape (n_channels, lead + length)."""
+        a = self.start(k) - self._dropped
+        joined = np.concatenate([self._history, self._stream[: a + self.length]])
+        return joined[joined.shape[0] - self.lead - self.length:].T
+
+    def release(self, k_next: int) -> None:
+        """Forget what no window from `k_next` on needs (keeping its lead-in)."""
+        drop = self.start(k_next) - self._dropped
+        joined = np.concatenate([self._history, self._stream[:drop]])
+        self._history = joined[joined.shape[0] - self.lead:]
+        self._stream = self._stream[drop:]
+        self._dropped += drop

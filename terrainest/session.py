@@ -1,0 +1,183 @@
+"""One pass of a fitted `TerrainEstimator` over a course: the run-time state, kept apart from it.
+
+A `Session` holds what changes while the robot drives: the fused terrain belief
+(`terrainest.filters.FusionFilter`), the property Kalman filter, the auto-labeller's buffers, and
+the session's own copy of the measurement models once a class has been created. The fitted
+estimator is only read, so results depend on the inputs and the estimator's `random_state`
+alone, whatever was run before.
+
+Physical properties follow seed B's eqs. 8-9 generalised: the posterior over the known classes
+weights their catalogue properties (mean and spread as covariance), fed to a random-walk Kalman
+filter whose covariance is inflated at every switch of the most probable terrain.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from terrainest.autolabel import AutoLabeler, Proposal
+from terrainest.catalogue import PROPERTY_NAMES
+from terrainest.filters.fuse import FusionFilter, FusionParams, WindowMeasurement
+from terrainest.filters.hmm import sticky_transition_matrix
+from terrainest.filters.properties import PropertyFilter
+from terrainest.training import balanced, fit_sensor_model
+
+__all__ = ["Session", "property_measurement"]
+
+NOVELTY_MIN_RELIABILITY = 0.95  # windows more disturbed than this give no novelty evidence
+_PROPERTY_FLOOR_STD = np.array([0.1, 0.05, 0.0002])
+_SWITCH_INFLATION = 4.0
+
+
+def property_measurement(weights: np.ndarray, names: Sequence[str],
+                         catalogue: Mapping[str, np.ndarray]) -> tuple[Any, Any]:
+    """Weighted catalogue properties of the classes `names` and their spread as covariance
+    (None, None when no weighted class has properties)."""
+    have = [i for i, k in enumerate(names) if k in catalogue]
+    if not have:
+        return None, None
+    w = np.asarray(weights, dtype=float)[have]
+    if not np.isfinite(w).all() or w.sum() <= 1e-9:
+        return None, None
+    w = w / w.sum()
+    theta = np.array([catalogue[names[i]] for i in have])
+    z = w @ theta
+    dev = theta - z
+    return z, (dev.T * w) @ dev + np.diag(_PROPERTY_FLOOR_STD**2)
+
+
+class Session:
+    """The run-time state of one pass over a course (see the module docstring).
+
+    Parameters
+    ----------
+    estimator : TerrainEstimator
+        Fitted; read, never changed.
+    """
+
+    def __init__(self, estimator: Any) -> None:
+        est = estimator
+        self.est = est
+        self.classes = tuple(est.classes_)
+        self.front_ends = dict(est.front_ends_)
+        self.train = dict(est.train_windows_)
+        self.properties = dict(est.class_properties_)
+        self.rng = np.random.default_rng(est.run_seed_)
+        self.labeler = AutoLabeler(est.sensor_names_, min_new_windows=est.min_new_windows,
+                                   retrain_every=est.retrain_every,
+                                   max_per_class=est.max_per_class)
+        self.filter = FusionFilter(self._params())
+        self.property_filter = PropertyFilter(PROPERTY_NAMES, process_std=[0.05, 0.02, 2e-4],
+                                              dt=est.hop_seconds, initial_mean=[7.0, 0.5, 0.002],
+                                              initial_std=[3.0, 0.5, 0.005])
+        self.created: list[dict[str, Any]] = []
+        self.last_map: str | None = None
+
+    @property
+    def hypotheses(self) -> tuple[str, ...]:
+        return self.classes + (("new",) if self.est.new_terrain else ())
+
+    def _params(self) -> FusionParams:
+        est = self.est
+        A = sticky_transition_matrix(len(self.hypotheses), expected_duration=est.expected_duration,
+                                     dt=est.hop_seconds,
+                                     new_state=len(self.classes) if est.new_terrain else None,
+                                     new_entry_weight=est.new_entry_weight)
+        return FusionParams(transition=A, new_terrain=est.new_terrain, floor=est.floor,
+                            weights=dict(est.fusion_weights_),
+                            look_priors={s: fe.look_prior() for s, fe in self.front_ends.items()},
+                            look_mix=est.look_mix, look_memory=float(est.look_memory),
+                            novelty_min_reliability=NOVELTY_MIN_RELIABILITY)
+
+    # -- one window ---------------------------------------------------------------------------
+    def advance(self, measurements: Mapping[str, WindowMeasurement],
+                windows: Mapping[str, np.ndarray]) -> dict[str, Any]:
+        """Fuse one window, update the properties and let the labeller see it.
+
+        `windows` are the window's cut samples per sensor (n_channels, length), for the
+        labeller's buffers. Returns the belief row (``posterior``, ``map``, ``event``,
+        ``property_mean``, ``property_std``, ``loglik`` and ``weight`` per sensor).
+        """
+        post = self.filter.update(measurements)
+        terms = self.filter.state.terms
+        hyps = self.hypotheses
+        map_ = hyps[int(np.argmax(post))]
+        self.property_filter.predict()
+        if self.last_map is not None and map_ != self.last_map:
+            self.property_filter.inflate(_SWITCH_INFLATION)
+        z, R = property_measurement(post[: len(self.classes)], self.classes, self.properties)
+        if z is not None:
+            self.property_filter.update(z, R)
+        event = None
+        if self.est.auto_label and self.est.new_terrain:
+            proposal = self.labeler.observe(map_, windows, self._class_count)
+            if proposal is not None:
+                event = self._take(proposal)
+        self.last_map = map_
+        return {"posterior": post, "map": map_, "event": event,
+                "property_mean": self.property_filter.mean.copy(),
+                "property_std": self.property_filter.std.copy(),
+                "loglik": terms.rows, "weight": terms.weights}
+
+    def _class_count(self, name: str) -> int:
+        return int(min(np.sum(y == name) for _, y in self.train.values()))
+
+    # -- created classes ----------------------------------------------------------------------
+    def _take(self, proposal: Proposal) -> dict[str, Any]:
+        """Retrain this session's models with a proposal; a created class joins the filter."""
+        event: dict[str, Any] = {"name": proposal.name, "kind": proposal.kind}
+        if proposal.kind == "created":
+            z, R = self._buffer_properties(proposal.windows)
+            event["properties"] = None if z is None else dict(zip(PROPERTY_NAMES, z.tolist()))
+            event["properties_std"] = (None if R is None else
+                                       dict(zip(PROPERTY_NAMES, np.sqrt(np.diag(R)).tolist())))
+            if z is not None:
+                self.properties[proposal.name] = z
+            self.classes = self.classes + (proposal.name,)
+            self.created.append({"name": proposal.name, "windows": {}, "properties": z})
+        record = next(c for c in self.created if c["name"] == proposal.name)
+        self._add_training(proposal.name, proposal.windows, record)
+        if proposal.kind == "created":
+            self.filter.grow(self._params())
+        return event
+
+    def _add_training(self, name: str, windows: Mapping[str, np.ndarray],
+                      record: dict[str, Any]) -> None:
+        est = self.est
+        for s in est.sensor_names_:
+            Xb = windows.get(s)
+            if Xb is not None and Xb.size:
+                X, y = self.train[s]
+                self.train[s] = (np.concatenate([X, Xb]), np.concatenate([y, np.full(len(Xb), name)]))
+                old = record["windows"].get(s)
+                record["windows"][s] = Xb if old is None else np.concatenate([old, Xb])
+        specs = est.sensor_specs()
+        for s in est.sensor_names_:
+            Xs, ys = balanced(*self.train[s], est.max_per_class, self.rng)
+            model = fit_sensor_model(specs[s], Xs, ys, novelty=est.new_terrain,
+                                     look_alike=est.look_alike_of(s), rng=self.rng)
+            self.front_ends[s] = self.front_ends[s].with_model(model, self.classes)
+
+    def _buffer_properties(self, windows: Mapping[str, np.ndarray]) -> tuple[Any, Any]:
+        """Properties of the buffered new terrain: the sensors' fused mean log-posterior over
+        the known classes weights their properties, so the nearest known terrains weigh most."""
+        known = list(self.classes)
+        total = np.zeros(len(known))
+        seen = False
+        for s in self.est.sensor_names_:
+            X = windows.get(s)
+            if X is None or not len(X):
+                continue
+            model = self.front_ends[s].model
+            P, rel = model.proba(X)
+            P = P[rel > 0]
+            if P.size:
+                order = [list(model.classes_).index(k) for k in known]
+                total += self.est.fusion_weights_.get(s, 1.0) * np.log(np.clip(P[:, order], 1e-9, 1)).mean(axis=0)
+                seen = True
+        if not seen:
+            return None, None
+        w = np.exp(total - total.max())
+        return property_measurement(w / w.sum(), known, self.properties)

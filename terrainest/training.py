@@ -1,0 +1,177 @@
+"""What `TerrainEstimator.fit` learns, as functions: observers, training windows, models, fusion.
+
+Fusion weights are tempering exponents per sensor, learnt from out-of-fold predictions (folds of
+whole recordings when there are enough, else contiguous time blocks: `terrainest.fusion`) as the
+exponents that minimise the log loss of the fused per-window posterior, so a miscalibrated or
+correlated sensor is discounted instead of multiplied in blindly. They are then checked by the
+filter itself over random courses spliced from held-out stretches: when one sensor alone is more
+accurate there than the fusion (its errors persist along runs, which the per-window loss cannot
+see), that sensor alone is used.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from terrainest.alignment import windows_at
+from terrainest.filters.disturbance import DisturbanceObserver
+from terrainest.filters.likelihood import floor_loglik
+from terrainest.fusion import course_indices, filtered_accuracy, fold_ids, fusion_weights
+from terrainest.measurement import SensorModel
+from terrainest.recording import Recording
+from terrainest.reliability import observer_signals
+
+__all__ = ["fit_observers", "training_windows", "balanced", "fit_sensor_model", "learn_fusion"]
+
+#: Samples of a terrain a recording must hold for that terrain to get its own observer.
+MIN_OBSERVER_SAMPLES = 200
+
+
+def fit_observers(recs: Sequence[Recording]) -> dict[str, DisturbanceObserver]:
+    """A disturbance observer per known terrain (what is a bump on the floor is texture on
+    cobblestone) and a pooled one (key ``""``) for "new" and created classes."""
+    def make(signals: list[np.ndarray], ml_fit: bool) -> DisturbanceObserver:
+        # the observer's fit solves many tiny Riccati equations: BLAS threads only add overhead
+        with threadpool_limits(limits=1):
+            return DisturbanceObserver(engine="scalar", max_fit_samples=3000,
+                                       ml_fit=ml_fit).fit(observer_signals(signals))
+
+    out = {"": make([r.signals for r in recs], True)}
+    by_class: dict[str, list[np.ndarray]] = {}
+    for r in recs:
+        for name in np.unique(r.labels):
+            mask = r.labels == name
+            if name != "" and mask.sum() >= MIN_OBSERVER_SAMPLES:
+                by_class.setdefault(str(name), []).append(r.signals[mask])
+    for name, signals in by_class.items():
+        out[name] = make(signals, False)  # the learned gate does the calibrating
+    return out
+
+
+def training_windows(recs: Sequence[Recording], window: float,
+                     hop: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Labelled windows of the recordings.
+
+    Returns
+    -------
+    X : ndarray, shape (n, n_channels, length)
+    y : ndarray of str, shape (n,)
+    keys : ndarray of int, shape (n, 2)
+        Recording index and start time (ms) of every window.
+    """
+    Xs, ys, keys = [], [], []
+    for i, rec in enumerate(recs):
+        starts = np.arange(rec.t[0], rec.t[-1] + 1.0 / rec.sample_rate - window + 1e-9, hop)
+        if starts.size == 0:
+            continue
+        X, y = windows_at(rec, starts, window)
+        keep = (y != "") & ~np.isnan(X).all(axis=(1, 2))
+        Xs.append(X[keep])
+        ys.append(y[keep])
+        keys.append(np.stack([np.full(starts.size, i), np.round(starts * 1000)], axis=1)[keep])
+    if not Xs or sum(len(y) for y in ys) == 0:
+        raise ValueError("the recordings hold no labelled window; are they shorter than the window?")
+    return np.concatenate(Xs), np.concatenate(ys).astype(str), np.concatenate(keys).astype(np.int64)
+
+
+def balanced(X: np.ndarray, y: np.ndarray, max_per_class: int,
+             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """At most `max_per_class` windows of every class (a seeded subsample, in time order)."""
+    keep = []
+    for k in np.unique(y):
+        idx = np.flatnonzero(y == k)
+        if idx.size > max_per_class:
+            idx = np.sort(rng.choice(idx, max_per_class, replace=False))
+        keep.append(idx)
+    keep = np.concatenate(keep)
+    return X[keep], y[keep]
+
+
+def fit_sensor_model(spec: Any, X: np.ndarray, y: np.ndarray, *, novelty: bool,
+                     look_alike: float | None, rng: np.random.Generator) -> SensorModel:
+    """A `SensorModel` around a fresh copy of the unfitted classifier `spec`."""
+    model = SensorModel(spec, novelty=novelty, look_alike=look_alike,
+                        random_state=int(rng.integers(2**31)))
+    return model.fit(X, y)
+
+
+def _out_of_fold(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes: Sequence[str],
+                 n_folds: int, rng: np.random.Generator) -> tuple[dict, dict, set]:
+    """Every sensor's out-of-fold class log-likelihoods keyed by (recording, start ms)."""
+    oof: dict[str, dict[tuple[int, int], np.ndarray]] = {}
+    labels: dict[tuple[int, int], str] = {}
+    kinds = set()
+    for s, (X, y, keys) in panels.items():
+        folds, kind = fold_ids(keys, y, n_folds)
+        kinds.add(kind)
+        oof[s] = {}
+        for f in range(n_folds):
+            test = folds == f
+            train = ~test
+            if not test.any() or len(np.unique(y[train])) != len(classes):
+                continue  # this fold lacks a class
+            model = SensorModel(specs[s], novelty=False,
+                                random_state=int(rng.integers(2**31))).fit(X[train], y[train])
+            ll, _ = model.log_likelihoods(X[test])
+            order = [list(model.classes_).index(k) for k in classes]
+            for key, row, lab in zip(map(tuple, keys[test]), ll[:, order], y[test]):
+                oof[s][key] = row
+                labels[key] = lab
+    return oof, labels, kinds
+
+
+def _fixed_weights(given: Mapping[str, float], sensors: Sequence[str]) -> dict[str, float]:
+    weights = {s: float(given.get(s, 1.0)) for s in sensors}
+    for s, w in weights.items():
+        if not (math.isfinite(w) and w >= 0):
+            raise ValueError(f"fusion weight of {s!r} must be >= 0, got {w}")
+    return weights
+
+
+def learn_fusion(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes: Sequence[str], *,
+                 fusion: "str | Mapping[str, float]", n_folds: int, floor: float,
+                 expected_duration: float, hop: float,
+                 rng: np.random.Generator) -> tuple[dict[str, float], dict | None]:
+    """Fusion weights per sensor and the filter's check of them (see the module docstring).
+
+    Returns
+    -------
+    weights : dict of str -> float
+    check : dict or None
+        ``filtered_accuracy`` of the fused weights and of every sensor alone on the courses,
+        the kind of folds (``folds``), the window count (``courses_windows``) and what was kept
+        (``chosen``); None when the weights were given or could not be checked.
+    """
+    sensors = list(panels)
+    if isinstance(fusion, Mapping):
+        return _fixed_weights(fusion, sensors), None
+    if fusion != "auto":
+        raise ValueError(f"fusion_weights must be 'auto' or a dict, got {fusion!r}")
+    oof, labels, kinds = _out_of_fold(specs, panels, classes, n_folds, rng)
+    common = set.intersection(*(set(d) for d in oof.values())) if oof else set()
+    if len(common) < 20:
+        return {s: 1.0 for s in sensors}, None
+    keys = np.array(sorted(common))
+    y = np.array([list(classes).index(labels[tuple(k)]) for k in keys])
+    L = {s: np.nan_to_num(floor_loglik(np.array([oof[s][tuple(k)] for k in keys]), floor))
+         for s in sensors}
+    weights = fusion_weights(L, y)
+    if len(sensors) < 2 or np.unique(y).size < 2:
+        return weights, None
+    idx = course_indices(keys, y, step_ms=1000.0 * hop, mean_windows=expected_duration / hop,
+                         n_windows=min(10 * len(y), 50000), random_state=rng)
+    candidates = {"fused": weights}
+    for s in sensors:  # each sensor alone, with the weight it would get alone
+        alone = fusion_weights({s: L[s]}, y)[s]
+        candidates[s] = {t: (alone if t == s else 0.0) for t in sensors}
+    acc = {name: filtered_accuracy(L, y, w, idx, expected_duration=expected_duration, dt=hop)
+           for name, w in candidates.items()}
+    best = max(sensors, key=lambda s: acc[s])
+    chosen = best if acc[best] > acc["fused"] else "fused"
+    check = {"folds": " and ".join(sorted(kinds)), "filtered_accuracy": acc, "chosen": chosen,
+             "courses_windows": int(idx.size)}
+    return candidates[chosen], check

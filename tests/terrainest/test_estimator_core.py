@@ -1,0 +1,76 @@
+"""The estimator core's contract: run is the batch form of step, run never changes the fitted
+estimator, scikit-learn conventions, model files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+
+from terrainest import load_model, save_model
+from terrainest.estimator import TerrainEstimator
+from terrainest.models.spectral import SpectralFeatureClassifier
+from terrainest.physics import inject_faults
+
+from synthetic import course_recordings, training  # tests/support
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
+                                    "s2": SpectralFeatureClassifier(n_bands=8)},
+                           window=1.0, expected_duration=10.0, min_new_windows=8,
+                           retrain_every=4, random_state=0)
+    return est.fit(training(seconds=40.0))
+
+
+def _faulty_course(seed):
+    return {s: inject_faults(r, dropout=0.2, bumps=0.3, random_state=seed + k) for k, (s, r) in
+            enumerate(course_recordings([("a", 6.0), ("d", 20.0), ("b", 6.0)], seed).items())}
+
+
+def test_run_leaves_the_fitted_estimator_unchanged_and_depends_only_on_its_input(fitted, tmp_path):
+    before = save_model(fitted, tmp_path / "before.npz").read_bytes()
+    recs = _faulty_course(900)
+    first = fitted.run(recs)
+    assert first.created, "the never-seen terrain d should create a class on this course"
+    fitted.run(_faulty_course(901))  # another course in between
+    second = fitted.run(recs)
+    np.testing.assert_array_equal(first.probs, second.probs)
+    assert first.hypotheses == second.hypotheses
+    assert save_model(fitted, tmp_path / "after.npz").read_bytes() == before
+    assert fitted.classes_ == ("a", "b", "c")
+
+
+def test_step_equals_run_when_classes_are_created(fitted):
+    recs = _faulty_course(902)
+    trace = fitted.run(recs)
+    assert trace.created
+    est = fitted.reset()
+    rows = []
+    n = next(iter(recs.values())).n_samples
+    for k in range(0, n, 29):
+        rows += est.step({s: r.signals[k:k + 29] for s, r in recs.items()})
+    est.reset()
+    assert len(rows) == trace.probs.shape[0]
+    H = trace.probs.shape[1]
+    for k, row in enumerate(rows):  # rows before a class was created have fewer hypotheses
+        p = row["posterior"]
+        np.testing.assert_allclose(p[:-1], trace.probs[k, : p.size - 1], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(p[-1], trace.probs[k, H - 1], rtol=0, atol=1e-12)
+    assert [r["event"]["name"] for r in rows if r["event"]] == [e["name"] for e in trace.events]
+
+
+def test_clone_and_params_follow_scikit_learn(fitted):
+    copy = clone(fitted)
+    assert not hasattr(copy, "front_ends_")
+    assert copy.get_params()["window"] == 1.0
+    assert copy.set_params(window=2.0).window == 2.0
+    assert "sensors" in TerrainEstimator().get_params()
+
+
+def test_a_model_file_round_trips_and_runs_identically(fitted, tmp_path):
+    path = save_model(fitted, tmp_path / "est.npz")
+    loaded = load_model(path)
+    recs = _faulty_course(903)
+    np.testing.assert_array_equal(loaded.run(recs).probs, fitted.run(recs).probs)
