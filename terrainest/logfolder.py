@@ -4,12 +4,13 @@ Layouts
 -------
 ``DIR/<terrain>/<run>.csv``
     One file per run holding every channel ("runs" layout). By default every numeric column but
-    the time is one sensor, ``"imu"``; a configuration can split the columns into sensors.
+    the time (of the first file; every file must have them) is one sensor, ``"imu"``; a
+    configuration can split the columns into sensors.
 ``DIR/<terrain>/<sensor>_<run>.csv``
     One file per sensor and run ("sensors" layout), paired by the run key, as BorealTC's
     ``imu_00.csv`` and ``pro_00.csv``. A run missing a sensor's file is kept with the sensors it
-    has. By default every file prefix is a sensor and every numeric column but the time is one
-    of its channels.
+    has. By default every file prefix is a sensor and every numeric column but the time (of its
+    first file) is one of its channels.
 
 The layout is "sensors" when the configuration says so, when its sensors are the files'
 prefixes, or when every file name has a ``<prefix>_`` and there are at least two prefixes;
@@ -41,6 +42,7 @@ import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 from terrainest.csvlog import TIME_UNITS, read_csv
@@ -136,6 +138,9 @@ class LogRun:
     terrain: str
     key: str
     sensors: Mapping[str, Recording] = field(repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sensors", MappingProxyType(dict(self.sensors)))
 
     @property
     def name(self) -> str:

@@ -63,6 +63,8 @@ def test_sensor_layout_pairs_files_by_run(sensor_folder):
     assert imu == read_csv(sensor_folder / "sand" / "imu_00.csv", terrain="sand").replace(
         meta=imu.meta, sample_rate=100.0)
     assert set(folder["sand/01"].sensors) == {"pro"}  # used with the sensor it has
+    with pytest.raises(TypeError):
+        run.sensors["lidar"] = imu  # a run is read-only; course() gives a dict of its own
 
 
 def test_recordings_are_aligned_by_position(sensor_folder):
