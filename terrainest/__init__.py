@@ -25,6 +25,9 @@ from terrainest.models import (
     estimate_properties,
 )
 from terrainest.estimator import BeliefTrace, TerrainEstimator
+from terrainest.logfolder import LogFolder, load_log_folder
+from terrainest.resample import common_rate, resample
+from terrainest.models.contract import MeasurementModel, check_measurement_model
 from terrainest.persistence import load_model, save_model
 
 __version__ = "0.1.0"
@@ -35,5 +38,6 @@ __all__ = [
     "eigen_features", "EigenFeatureClassifier", "NoveltyDetector",
     "SemiSupervisedTerrainClassifier", "estimate_properties", "estimate_physical_properties",
     "SpectralFeatureClassifier", "TerrainEstimator", "BeliefTrace", "save_model", "load_model",
-    "__version__",
+    "load_log_folder", "LogFolder", "resample", "common_rate", "MeasurementModel",
+    "check_measurement_model", "__version__",
 ]

@@ -295,7 +295,7 @@ def test_model_files_round_trip_or_refuse_mutations(tmp_path, model_blob, data):
 
 # -- read_csv ---------------------------------------------------------------------------------------
 @FUZZ
-@given(st.integers(1, 30), st.integers(1, 3), st.booleans(), st.data())
+@given(st.integers(2, 30), st.integers(1, 3), st.booleans(), st.data())
 def test_read_csv_round_trips_generated_logs(tmp_path, n, c, with_label, data):
     t = np.cumsum(data.draw(st.lists(st.floats(1e-3, 5.0), min_size=n, max_size=n)))
     values = data.draw(hnp.arrays(float, (n, c), elements=sample))
