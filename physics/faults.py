@@ -8,12 +8,45 @@ Two ways to ask for faults, which compose in one call to `inject_faults`:
 - a schedule, ``faults=[Fault("offset", size=0.5, onset=20.0, channels=["a"]), ...]``, placed
   exactly (for detection tests: the onset is known, so a detector's latency can be scored):
   ``offset``, ``gain``, ``drift``, ``stuck``, ``flatline``, ``dropout`` and ``bump``, each over
-  a time interval and on chosen channels.
+  a time interval and on chosen channels (see `Fault`).
 
 Every injected fault is written to ``meta["faults"]`` (plain JSON) and the call's arguments to
 ``meta["fault_config"]``; `fault_mask` turns them back into per-sample masks.
-"""
 
+Keyword faults
+--------------
+``n`` is the number of samples, ``sd`` a channel's standard deviation over the input recording.
+
+- ``dropout`` (fraction of samples lost, in [0, 0.9]): lost samples are NaN in every channel, in
+  gaps whose lengths are drawn uniformly from ``dropout_length`` (s) at random places; gaps may
+  touch. The last gap is shortened so that exactly ``round(dropout * n)`` samples are lost.
+- ``bumps`` (events per second, Poisson, in [0, 10]): a bump is a short impulsive disturbance (a
+  wood strip under the wheel, a stone under the foot): a decaying oscillation
+  ``a exp(-s/tau) sin(2 pi f s)`` with ``tau`` in 30-80 ms and ``f`` in 6-15 Hz, lasting
+  ``5 tau``, added to every channel with amplitude ``bump_amplitude`` times the channel's ``sd``
+  (random sign per channel).
+- ``stuck`` (fraction of time per channel, in [0, 0.9]): each channel, independently, repeats
+  the last value it read before the run (a frozen ADC or a hung bus), in runs of
+  ``stuck_length`` s; exactly ``round(stuck * n)`` samples per channel.
+- ``flatline`` (fraction of time per channel, in [0, 0.9]): each channel, independently, reads a
+  constant rail value (a broken wire or a saturated amplifier): per run, the channel's minimum
+  or maximum over the input recording (equally likely; NaN ignored), in runs of
+  ``stuck_length`` s; exactly ``round(flatline * n)`` samples per channel. Where a stuck and a
+  flat-lined run overlap, the flat line wins.
+- ``drift`` (sd per minute, in [0, 100]): every channel gets a linear ramp
+  ``sign * drift * sd * (t - t[0]) / 60`` (random sign per channel), so after one minute its
+  offset is ``drift`` standard deviations (a thermal offset drift).
+
+Each keyword kind draws from its own child stream of ``random_state``, so adding one kind does
+not change where the others fall (with ``stuck = flatline = drift = 0`` the result is that of
+the dropout/bumps-only fault model); scheduled bumps draw their shapes from one more stream.
+
+Order of application (the physical chain): bumps (on the physical signal; keyword, then
+scheduled), scheduled gain and offset, drift (keyword, then scheduled), stuck runs, flat lines,
+then dropout hides samples; scheduled faults of one kind act in list order after the keyword
+faults of that kind. Standard deviations and means are those of the input recording (NaN
+ignored).
+"""
 from __future__ import annotations
 
 import math
@@ -384,6 +417,61 @@ def _apply_scheduled(signals: np.ndarray, job: _Scheduled, t: np.ndarray, fs: fl
     return [{**base, "channel": channels[c], **e} for c, e in zip(cols, extras)]
 
 
+# -- composing one call -------------------------------------------------------------------------------
+def _check_rates(dropout: Any, bumps: Any, stuck: Any, flatline: Any, drift: Any, bump_amplitude: Any,
+                 dropout_length: Any, stuck_length: Any) -> dict[str, Any]:
+    """The keyword fault arguments of `inject_faults`, validated in that order (ValueError names
+    the first that is off): the fractions and rates as floats, the lengths as (shortest, longest) s."""
+    return {"dropout": _check_fraction("dropout", dropout, 0.9),
+            "bumps": _check_fraction("bumps", bumps, 10.0),
+            "stuck": _check_fraction("stuck", stuck, 0.9),
+            "flatline": _check_fraction("flatline", flatline, 0.9),
+            "drift": _check_fraction("drift", drift, 100.0),
+            "bump_amplitude": _check_fraction("bump_amplitude", bump_amplitude, 1e3),
+            "dropout_length": _check_lengths("dropout_length", dropout_length),
+            "stuck_length": _check_lengths("stuck_length", stuck_length)}
+
+
+def _new_kinds(rates: Mapping[str, Any]) -> bool:
+    """Whether any keyword kind beyond dropout and bumps is asked for."""
+    return rates["stuck"] > 0 or rates["flatline"] > 0 or rates["drift"] > 0
+
+
+def _keyword_stages(recording: Recording, signals: np.ndarray, rates: Mapping[str, Any],
+                    rngs: Sequence[Any], sd: np.ndarray) -> dict[str, Callable[[], list[dict[str, Any]]]]:
+    """Stage kind -> a call that adds that keyword fault to `signals` (n, n_channels) in place and
+    returns its ``meta["faults"]`` entries (none at rate 0). `rngs` are the child streams of
+    dropout, bumps, stuck, flatline and drift; `sd` (n_channels,) the input's deviations."""
+    rng_drop, rng_bump, rng_stuck, rng_flat, rng_drift = rngs
+    t, fs, names = recording.t, recording.sample_rate, recording.channels
+    s_lo, s_hi = rates["stuck_length"]
+    runs = (max(1, int(round(s_lo * fs))), max(max(1, int(round(s_lo * fs))), int(round(s_hi * fs))))
+    r = rates
+    return {
+        "bump": lambda: _add_bumps(signals, t, fs, r["bumps"], r["bump_amplitude"], rng_bump) if r["bumps"] > 0 else [],
+        "drift": lambda: _add_drift(signals, t, fs, names, r["drift"], sd, rng_drift) if r["drift"] > 0 else [],
+        "stuck": lambda: _add_stuck(signals, t, fs, names, r["stuck"], runs, rng_stuck) if r["stuck"] > 0 else [],
+        "flatline": lambda: (_add_flatline(signals, recording.signals, t, fs, names, r["flatline"], runs,
+                                           rng_flat) if r["flatline"] > 0 else []),
+        "dropout": lambda: (_add_dropout(signals, t, fs, r["dropout"], r["dropout_length"], rng_drop)
+                            if r["dropout"] > 0 else []),
+    }
+
+
+def _fault_config(rates: Mapping[str, Any], schedule: Sequence[_Scheduled]) -> dict[str, Any]:
+    """The plain-JSON ``meta["fault_config"]`` entry of one call: its keyword arguments (those of
+    stuck, flatline and drift only when one is used) and its schedule (when there is one)."""
+    config: dict[str, Any] = {"dropout": rates["dropout"], "bumps": rates["bumps"],
+                              "bump_amplitude": rates["bump_amplitude"],
+                              "dropout_length": list(rates["dropout_length"])}
+    if _new_kinds(rates):
+        config.update({"stuck": rates["stuck"], "flatline": rates["flatline"],
+                       "drift_sd_per_min": rates["drift"], "stuck_length": list(rates["stuck_length"])})
+    if schedule:
+        config["faults"] = [j.fault.to_dict() for j in schedule]
+    return config
+
+
 # -- the public functions ----------------------------------------------------------------------------
 def inject_faults(
     recording: Recording,
@@ -402,35 +490,21 @@ def inject_faults(
     """Add sensor faults: random transient loss, bumps, stuck and flat-lined channels and bias
     drift at the given rates, and scheduled faults (`Fault`) at exact times and channels.
 
+    The keyword kinds, their random streams and the order in which all kinds act: see the
+    module docstring (``help(terrainest.physics.faults)``).
+
     Parameters
     ----------
     recording : Recording
         The clean recording (unchanged; a new one is returned).
     dropout : float
-        Fraction of samples lost, in [0, 0.9]. Lost samples are NaN in every channel, in gaps
-        whose lengths are drawn uniformly from `dropout_length` (s) at random places; gaps may
-        touch. The last gap is shortened so that exactly ``round(dropout * n)`` samples are lost.
+        Fraction of samples lost (NaN in every channel), in [0, 0.9].
     bumps : float
-        Rate of bumps in events per second (Poisson), in [0, 10]. A bump is a short impulsive
-        disturbance (a wood strip under the wheel, a stone under the foot): a decaying
-        oscillation ``a exp(-s/tau) sin(2 pi f s)`` with ``tau`` in 30-80 ms and ``f`` in
-        6-15 Hz, lasting ``5 tau``, added to every channel with amplitude `bump_amplitude` times
-        the channel's standard deviation (random sign per channel).
-    stuck : float
-        Fraction of time, in [0, 0.9], that each channel (independently) is stuck: it repeats
-        the last value it read before the run (a frozen ADC or a hung bus), in runs of
-        `stuck_length` seconds. Exactly ``round(stuck * n)`` samples per channel.
-    flatline : float
-        Fraction of time, in [0, 0.9], that each channel (independently) reads a constant rail
-        value (a broken wire or a saturated amplifier): per run, the channel's minimum or maximum
-        over the input recording (equally likely; NaN ignored), in runs of `stuck_length`
-        seconds. Exactly ``round(flatline * n)`` samples per channel; where a stuck and a
-        flat-lined run overlap, the flat line wins.
+        Rate of bumps in events per second (Poisson), in [0, 10].
+    stuck, flatline : float
+        Fraction of time, in [0, 0.9], that each channel is stuck or flat-lined.
     drift : float
-        Bias drift rate in channel standard deviations per minute, in [0, 100]: every channel
-        gets a linear ramp ``sign * drift * sd * (t - t[0]) / 60`` (random sign per channel;
-        ``sd`` the channel's standard deviation), so after one minute its offset is `drift`
-        standard deviations (a thermal offset drift).
+        Bias drift rate in channel standard deviations per minute, in [0, 100].
     dropout_length : (float, float)
         Shortest and longest gap in s.
     stuck_length : (float, float)
@@ -441,10 +515,7 @@ def inject_faults(
         Scheduled faults: each of its kind and size over its interval on its channels (see
         `Fault`), for example ``[Fault("offset", size=1.0, onset=20.0, duration=10.0)]``.
     random_state : int, Generator or None
-        Seed; identical seeds give identical faults. Each keyword fault kind draws from its own
-        child stream, so adding one kind does not change where the others fall (with ``stuck =
-        flatline = drift = 0`` the result is that of the dropout/bumps-only fault model);
-        scheduled bumps draw their shapes from one more child stream.
+        Seed; identical seeds give identical faults.
 
     Returns
     -------
@@ -458,60 +529,29 @@ def inject_faults(
         also carry ``"fault"`` (their index in ``faults``) and ``"size"`` (as given).
         ``meta["fault_config"]`` gets this call's arguments appended (``"faults"``: the
         schedule as dicts, when one was given).
-
-    Notes
-    -----
-    Order of application (the physical chain): bumps (on the physical signal; keyword, then
-    scheduled), scheduled gain and offset, drift (keyword, then scheduled), stuck runs, flat
-    lines, then dropout hides samples; scheduled faults of one kind act in list order after the
-    keyword faults of that kind. Standard deviations and means are those of the input recording
-    (NaN ignored).
     """
     if not isinstance(recording, Recording):
         raise TypeError(f"recording must be a Recording, got {type(recording).__name__}")
-    dropout = _check_fraction("dropout", dropout, 0.9)
-    bumps = _check_fraction("bumps", bumps, 10.0)
-    stuck = _check_fraction("stuck", stuck, 0.9)
-    flatline = _check_fraction("flatline", flatline, 0.9)
-    drift = _check_fraction("drift", drift, 100.0)
-    bump_amplitude = _check_fraction("bump_amplitude", bump_amplitude, 1e3)
-    gaps = _check_lengths("dropout_length", dropout_length)
-    s_lo, s_hi = _check_lengths("stuck_length", stuck_length)
+    rates = _check_rates(dropout, bumps, stuck, flatline, drift, bump_amplitude, dropout_length,
+                         stuck_length)
     schedule = _check_schedule(faults, recording)
     rng = as_generator(random_state)
-    rng_drop, rng_bump = rng.spawn(2)
-    new_kinds = stuck > 0 or flatline > 0 or drift > 0
+    rngs = rng.spawn(2)  # dropout, bumps
     # Further child streams are spawned only when used: the dropout/bumps-only model is unchanged.
-    rng_stuck, rng_flat, rng_drift = rng.spawn(3) if new_kinds or schedule else (None,) * 3
+    rngs += rng.spawn(3) if _new_kinds(rates) or schedule else [None] * 3  # stuck, flatline, drift
     rng_sched = rng.spawn(1)[0] if schedule else None
     signals = np.array(recording.signals, copy=True)
     t, fs, names = recording.t, recording.sample_rate, recording.channels
     sd, mean = _channel_sd(recording.signals), _channel_mean(recording.signals)
-    runs = (max(1, int(round(s_lo * fs))), max(max(1, int(round(s_lo * fs))), int(round(s_hi * fs))))
-    keyword_stage: dict[str, Callable[[], list[dict[str, Any]]]] = {
-        "bump": lambda: _add_bumps(signals, t, fs, bumps, bump_amplitude, rng_bump) if bumps > 0 else [],
-        "drift": lambda: _add_drift(signals, t, fs, names, drift, sd, rng_drift) if drift > 0 else [],
-        "stuck": lambda: _add_stuck(signals, t, fs, names, stuck, runs, rng_stuck) if stuck > 0 else [],
-        "flatline": lambda: (_add_flatline(signals, recording.signals, t, fs, names, flatline, runs, rng_flat)
-                             if flatline > 0 else []),
-        "dropout": lambda: _add_dropout(signals, t, fs, dropout, gaps, rng_drop) if dropout > 0 else [],
-    }
+    keyword_stage = _keyword_stages(recording, signals, rates, rngs, sd)
     injected: list[dict[str, Any]] = []
     for stage in _STAGES:
         injected += keyword_stage.get(stage, list)()
         for job in (j for j in schedule if j.fault.kind == stage):
             injected += _apply_scheduled(signals, job, t, fs, names, mean, sd, rng_sched)
-
     meta = recording.meta
     meta["faults"] = list(meta.get("faults", [])) + sorted(injected, key=lambda f: f["start"])
-    config: dict[str, Any] = {"dropout": dropout, "bumps": bumps, "bump_amplitude": bump_amplitude,
-                              "dropout_length": list(gaps)}
-    if new_kinds:
-        config.update({"stuck": stuck, "flatline": flatline, "drift_sd_per_min": drift,
-                       "stuck_length": [s_lo, s_hi]})
-    if schedule:
-        config["faults"] = [j.fault.to_dict() for j in schedule]
-    meta["fault_config"] = list(meta.get("fault_config", [])) + [config]
+    meta["fault_config"] = list(meta.get("fault_config", [])) + [_fault_config(rates, schedule)]
     return recording.replace(signals=signals, meta=meta)
 
 
