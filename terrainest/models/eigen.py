@@ -9,7 +9,6 @@ this module fixes them (see `eigen_features`).
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
@@ -24,7 +23,6 @@ __all__ = [
     "eigen_features",
     "n_eigen_features",
     "EigenFeatureClassifier",
-    "window_pipeline_benchmark",
 ]
 
 # Eigenvalues closer than this (relative to the largest) count as repeated; their eigenvectors
@@ -268,7 +266,7 @@ class EigenFeatureClassifier(ClassifierMixin, BaseEstimator):
     The readout is the multinomial (softmax) logistic regression; with two classes it is
     exactly eq. 4's sigmoid ``g(alpha) = 1 / (1 + exp(-alpha))``. `predict_proba` is evaluated
     with numpy from `coef_` and `intercept_` (no scikit-learn call after fit), which keeps the
-    per-window cost small (see `window_pipeline_benchmark`).
+    per-window cost small (see `terrainest.bench.window_pipeline_benchmark`).
     """
 
     _SAVED = ("C", "standardize", "max_iter", "ddof", "log_eigenvalues", "random_state",
@@ -447,50 +445,3 @@ def _plain_params(params: dict[str, Any]) -> dict[str, Any]:
         out[k] = v
     return out
 
-
-def window_pipeline_benchmark(*, repeats: int = 200, batch: int = 256, length: int = 150,
-                              random_state: Any = 0) -> dict[str, float]:
-    """Time features + readout + novelty decision per window (seed B goal: < 50 us/window).
-
-    A `NoveltyDetector` is fitted on synthetic 3-channel windows of six classes; then one
-    window at a time (`single`) and a batch of `batch` windows are pushed through
-    `NoveltyDetector.predict` (eigen-features, logistic readout, Mahalanobis distances to every
-    class, the combined decision). Best of `repeats` runs, in microseconds per window.
-
-    Returns
-    -------
-    dict
-        ``eigen_window_us`` (single window, whole pipeline), ``eigen_batch_window_us``
-        (per window in a batch), ``features_single_us``, ``features_batch_window_us``,
-        ``batch``, ``length``, ``repeats``.
-    """
-    from terrainest.models.novelty import NoveltyDetector  # local: novelty imports this module
-
-    rng = as_generator(random_state)
-    n_cls, n_per = 6, 40
-    X, y = [], []
-    for k in range(n_cls):
-        mix = np.eye(3) + 0.3 * rng.standard_normal((3, 3))
-        X.append(np.einsum("ij,wjn->win", mix, rng.standard_normal((n_per, 3, length))) * (1 + k))
-        y += [f"class_{k}"] * n_per
-    X = np.concatenate(X)
-    det = NoveltyDetector().fit(X, np.array(y))
-    Xb = np.tile(X, (int(np.ceil(batch / X.shape[0])), 1, 1))[:batch]
-    one = X[:1]
-
-    def best(fn: Any, n: int) -> float:
-        fn()
-        times = []
-        for _ in range(n):
-            t0 = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - t0)
-        return float(np.median(times)) * 1e6
-
-    single = best(lambda: det.predict(one), repeats)
-    batched = best(lambda: det.predict(Xb), max(5, repeats // 20)) / batch
-    feat_single = best(lambda: _panel_features(one), repeats)
-    feat_batch = best(lambda: _panel_features(Xb), max(5, repeats // 20)) / batch
-    return {"eigen_window_us": single, "eigen_batch_window_us": batched,
-            "features_single_us": feat_single, "features_batch_window_us": feat_batch,
-            "batch": int(batch), "length": int(length), "repeats": int(repeats)}

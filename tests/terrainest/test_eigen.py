@@ -12,7 +12,6 @@ from terrainest.models.eigen import (
     EigenFeatureClassifier,
     eigen_features,
     n_eigen_features,
-    window_pipeline_benchmark,
 )
 
 TERRAINS6 = ("cobblestone", "brick", "grass", "sand", "floor", "carpet")
@@ -231,13 +230,6 @@ def test_same_seed_same_model(data):
     a = EigenFeatureClassifier(random_state=3).fit(X, y)
     b = EigenFeatureClassifier(random_state=3).fit(X, y)
     np.testing.assert_array_equal(a.coef_, b.coef_)
-
-
-def test_benchmark_reports_numbers():
-    res = window_pipeline_benchmark(repeats=3, batch=32)
-    for key in ("eigen_window_us", "eigen_batch_window_us", "features_single_us",
-                "features_batch_window_us"):
-        assert np.isfinite(res[key]) and res[key] > 0
 
 
 def test_log_eigenvalues_option():

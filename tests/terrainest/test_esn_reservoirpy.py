@@ -109,15 +109,3 @@ def test_classifier_uses_the_same_reservoir_as_reservoirpy():
     theirs = res.run(U)
     ours = run_reservoir(clf._params, U)
     assert np.max(np.abs(ours - theirs)) < 1e-10
-
-
-def test_step_benchmark_against_reservoirpy_reports_both_timings():
-    # Smoke test of the benchmark's plumbing only; speed is reported, never asserted.
-    from terrainest.models._bench import esn_step_benchmark
-
-    r = esn_step_benchmark(n_reservoir=20, n_steps=50, repeats=1)
-    for key in ("esn_step_us", "reservoirpy_rls_step_us", "reservoirpy_online_step_us"):
-        assert r[key] > 0
-    assert r["speedup_vs_rls"] == pytest.approx(r["reservoirpy_rls_step_us"] / r["esn_step_us"])
-    with pytest.raises(ValueError, match="n_steps"):
-        esn_step_benchmark(n_steps=1)
