@@ -250,12 +250,14 @@ class FusionFilter:
         p0 = stationary_distribution(A) if initial_probs is None else np.asarray(initial_probs, float)
         if p0.shape != (A.shape[0],) or not np.isclose(p0.sum(), 1.0) or (p0 < 0).any():
             raise ValueError(f"initial_probs must be {A.shape[0]} probabilities summing to 1")
+        self.prior = p0.copy()
         self.state = FusionState(p0.copy(), {})
         self.marginal_loglik = 0.0
 
     @property
     def posterior(self) -> np.ndarray:
-        """The current belief over the hypotheses, shape (H,) (a copy)."""
+        """The current belief over the hypotheses, shape (H,) (a copy); `prior` is the belief
+        before any window."""
         return self.state.probs.copy()
 
     def update(self, measurements: Mapping[str, WindowMeasurement]) -> np.ndarray:
@@ -274,5 +276,6 @@ class FusionFilter:
                              f"got {A.shape}")
         grown = np.concatenate([p[:-1], p[-1:], [0.0]]) if params.new_terrain else np.append(p, 0.0)
         self.params = params._replace(transition=A)
+        self.prior = stationary_distribution(A)
         self.state = FusionState(grown, {})
         return self

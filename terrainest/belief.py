@@ -25,7 +25,8 @@ class BeliefTrace:
     probs : ndarray, shape (n_windows, n_hypotheses)
         Filtered posterior after each window (0 for a class before it was created).
     map : ndarray of str, shape (n_windows,)
-        Most probable hypothesis per window.
+        Most probable hypothesis per window; ``""`` (no information) where the belief is not
+        informed (see `informed`).
     truth : ndarray of str, shape (n_windows,)
         Majority label of each window in the recordings ("" where unlabelled).
     sensor_probs : dict of str -> ndarray, shape (n_windows, n_hypotheses)
@@ -42,6 +43,10 @@ class BeliefTrace:
         Every class created on the way: ``name``, ``windows`` (sensor -> ndarray (n,
         n_channels, length), its training windows) and ``properties`` (ndarray (3,) or None);
         `TerrainEstimator.adopt` takes them in.
+    informed : ndarray of bool, shape (n_windows,), or None
+        Whether the belief carries information from the sensors: some sensor gave evidence at
+        or before the window, and the belief is not (yet) back at the terrain process's prior.
+        None: every window is informed.
     """
 
     t: np.ndarray
@@ -56,14 +61,28 @@ class BeliefTrace:
     property_names: tuple[str, ...] = PROPERTY_NAMES
     events: list[dict[str, Any]] = field(default_factory=list)
     created: list[dict[str, Any]] = field(default_factory=list)
+    informed: np.ndarray | None = None
+
+    def _scored(self, settle: float) -> np.ndarray:
+        return (self.truth != "") & (self.time_since_switch() >= settle)
+
+    def _informed(self) -> np.ndarray:
+        return np.ones(self.t.size, dtype=bool) if self.informed is None else np.asarray(self.informed)
 
     def accuracy(self, *, settle: float = 0.0, known: Sequence[str] | None = None) -> float:
-        """Fraction of labelled windows whose MAP equals the truth, skipping `settle` seconds
-        after the start and after every true terrain switch. With `known`, a window of a
-        terrain outside `known` counts as correct when the MAP is "new" or a created class."""
+        """Fraction of labelled, informed windows whose MAP equals the truth, skipping `settle`
+        seconds after the start and after every true terrain switch (NaN when there is none:
+        see `coverage`). With `known`, a window of a terrain outside `known` counts as correct
+        when the MAP is "new" or a created class."""
         ok = self.correct(known=known)
-        mask = (self.truth != "") & (self.time_since_switch() >= settle)
+        mask = self._scored(settle) & self._informed()
         return float(ok[mask].mean()) if mask.any() else float("nan")
+
+    def coverage(self, *, settle: float = 0.0) -> float:
+        """Fraction of the labelled windows (after `settle`) that `accuracy` scores: those
+        whose belief is informed (NaN without labelled windows)."""
+        mask = self._scored(settle)
+        return float(self._informed()[mask].mean()) if mask.any() else float("nan")
 
     def correct(self, *, known: Sequence[str] | None = None) -> np.ndarray:
         if known is None:
@@ -119,6 +138,7 @@ def trace_from_rows(t: np.ndarray, truth: np.ndarray, rows: list[dict], sensors:
         sensor_probs=sensor_probs, reliability=reliability,
         properties=np.array([r["property_mean"] for r in rows]).reshape(n, len(PROPERTY_NAMES)),
         properties_std=np.array([r["property_std"] for r in rows]).reshape(n, len(PROPERTY_NAMES)),
-        events=[r["event"] for r in rows if r["event"] is not None],
+        events=[e for r in rows for e in r.get("events", [r["event"]]) if e is not None],
         created=list(created or []),
+        informed=np.array([r.get("informed", True) for r in rows], dtype=bool),
     )

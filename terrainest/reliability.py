@@ -15,10 +15,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from terrainest.filters.disturbance import DisturbanceObserver
-from terrainest.recording import Recording
 
-__all__ = ["observer_signals", "observer_keys", "window_reliability", "stream_reliability",
-           "observed_reliability"]
+__all__ = ["observer_signals", "observer_keys", "window_reliability", "observed_reliability"]
 
 
 def observer_signals(signals: list[np.ndarray], budget: int = 30000) -> list[np.ndarray]:
@@ -45,28 +43,6 @@ def window_reliability(obs: DisturbanceObserver, fl: Any, a: np.ndarray, b: np.n
     r = 1.0 - ((bad[b] - bad[a]) + obs.bump_weight * (bump[b] - bump[a])) / float(length)
     r = np.clip(r, 0.0, 1.0)
     return r.min(axis=1) if obs.channel_reduce == "min" else r.mean(axis=1)
-
-
-def stream_reliability(observers: Mapping[str, DisturbanceObserver], keys: Sequence[str],
-                       rec: Recording, starts: np.ndarray, window: float,
-                       cut: np.ndarray | None = None,
-                       flags: dict[str, Any] | None = None) -> np.ndarray:
-    """Reliability of the `window`-second windows of `rec` at `starts` (s) under every
-    hypothesis (observer `keys`, one per hypothesis), shape (n, H), from one pass of each
-    observer over the (uncut) recording; `cut` (n_samples,) marks the time steps cut out as
-    bumps; `flags` caches each observer's flags over the recording (by key) and is filled in."""
-    fs = rec.sample_rate
-    length = max(1, int(round(window * fs)))
-    a = np.searchsorted(rec.t, starts - 1e-9 / fs, side="left")
-    b = np.minimum(a + length, rec.n_samples)
-    flags = {} if flags is None else flags
-    cols = {}
-    for key in dict.fromkeys(keys):
-        obs = observers[key]
-        if flags.get(key) is None:
-            flags[key] = obs.flags(rec.signals)
-        cols[key] = window_reliability(obs, flags[key], a, b, length, cut)
-    return np.stack([cols[k] for k in keys], axis=1)
 
 
 def observed_reliability(observers: Mapping[str, DisturbanceObserver], keys: Sequence[str],

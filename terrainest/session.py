@@ -27,6 +27,8 @@ from terrainest.training import balanced, fit_sensor_model
 __all__ = ["Session", "property_measurement"]
 
 NOVELTY_MIN_RELIABILITY = 0.95  # windows more disturbed than this give no novelty evidence
+#: Total-variation distance from the prior below which a belief carries no information.
+INFORMED_TOLERANCE = 1e-3
 _PROPERTY_FLOOR_STD = np.array([0.1, 0.05, 0.0002])
 _SWITCH_INFLATION = 4.0
 
@@ -74,6 +76,8 @@ class Session:
                                               initial_std=[3.0, 0.5, 0.005])
         self.created: list[dict[str, Any]] = []
         self.last_map: str | None = None
+        self.evidence = False
+        self.missing = {s: 0 for s in est.sensor_names_}
 
     @property
     def hypotheses(self) -> tuple[str, ...]:
@@ -104,6 +108,9 @@ class Session:
         terms = self.filter.state.terms
         hyps = self.hypotheses
         map_ = hyps[int(np.argmax(post))]
+        self.evidence |= terms.total is not None
+        prior = self.filter.prior
+        informed = bool(self.evidence and 0.5 * np.abs(post - prior).sum() > INFORMED_TOLERANCE)
         self.property_filter.predict()
         if self.last_map is not None and map_ != self.last_map:
             self.property_filter.inflate(_SWITCH_INFLATION)
@@ -112,14 +119,30 @@ class Session:
             self.property_filter.update(z, R)
         event = None
         if self.est.auto_label and self.est.new_terrain:
-            proposal = self.labeler.observe(map_, windows, self._class_count)
+            proposal = self.labeler.observe(map_ if informed else "", windows, self._class_count)
             if proposal is not None:
                 event = self._take(proposal)
         self.last_map = map_
-        return {"posterior": post, "map": map_, "event": event,
+        events = [event] + self._losses(measurements)
+        return {"posterior": post, "map": map_ if informed else "", "event": event,
+                "events": events, "informed": informed,
                 "property_mean": self.property_filter.mean.copy(),
                 "property_std": self.property_filter.std.copy(),
                 "loglik": terms.rows, "weight": terms.weights}
+
+    def _losses(self, measurements: Mapping[str, WindowMeasurement]) -> list[dict[str, Any]]:
+        """A ``sensor_lost`` event when a given sensor has delivered nothing for longer than a
+        window (consecutive windows without a measurement), once per outage."""
+        est, out = self.est, []
+        for s, m in measurements.items():
+            if not np.isnan(m.loglik).all():
+                self.missing[s] = 0
+                continue
+            self.missing[s] += 1
+            if self.missing[s] == 2:  # two windows without a sample: longer than one window
+                out.append({"kind": "sensor_lost", "sensor": s,
+                            "since": float(m.t - est.window - (self.missing[s] - 1) * est.hop_seconds)})
+        return out
 
     def _class_count(self, name: str) -> int:
         return int(min(np.sum(y == name) for _, y in self.train.values()))

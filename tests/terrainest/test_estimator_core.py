@@ -58,7 +58,8 @@ def test_step_equals_run_when_classes_are_created(fitted):
         p = row["posterior"]
         np.testing.assert_allclose(p[:-1], trace.probs[k, : p.size - 1], rtol=0, atol=1e-12)
         np.testing.assert_allclose(p[-1], trace.probs[k, H - 1], rtol=0, atol=1e-12)
-    assert [r["event"]["name"] for r in rows if r["event"]] == [e["name"] for e in trace.events]
+    assert ([r["event"]["name"] for r in rows if r["event"]]
+            == [e["name"] for e in trace.events if e["kind"] in ("created", "retrained")])
 
 
 def test_clone_and_params_follow_scikit_learn(fitted):
@@ -74,3 +75,27 @@ def test_a_model_file_round_trips_and_runs_identically(fitted, tmp_path):
     loaded = load_model(path)
     recs = _faulty_course(903)
     np.testing.assert_array_equal(loaded.run(recs).probs, fitted.run(recs).probs)
+
+
+def test_a_completely_lost_course_is_not_informed_and_raises_a_loss_event(fitted):
+    recs = {s: r.replace(signals=np.full_like(r.signals, np.nan))
+            for s, r in course_recordings([("a", 8.0)], 904).items()}
+    trace = fitted.run(recs)
+    assert not trace.informed.any()
+    assert set(trace.map.tolist()) == {""}
+    assert trace.coverage() == 0.0 and np.isnan(trace.accuracy())
+    lost = [e for e in trace.events if e["kind"] == "sensor_lost"]
+    assert sorted(e["sensor"] for e in lost) == ["s1", "s2"]
+    rows = fitted.reset().step({s: r.signals for s, r in recs.items()})
+    fitted.reset()
+    assert [r["map"] for r in rows] == [""] * len(rows)
+    assert not any(r["informed"] for r in rows)
+
+
+def test_windows_after_evidence_are_informed_and_scored(fitted):
+    recs = course_recordings([("a", 8.0)], 905)
+    lossy = {"s1": recs["s1"], "s2": recs["s2"].replace(signals=np.full_like(recs["s2"].signals, np.nan))}
+    trace = fitted.run(lossy)
+    assert trace.informed.all() and trace.coverage() == 1.0
+    assert [e["sensor"] for e in trace.events if e["kind"] == "sensor_lost"] == ["s2"]
+    assert trace.accuracy(settle=3.0) >= 0.9
