@@ -15,12 +15,10 @@ reliability) belongs where model outputs become log-likelihoods: see
 from __future__ import annotations
 
 import math
-import time
 from typing import Sequence
 
 import numpy as np
 
-from terrainest._rng import as_generator
 from terrainest.filters.hmm import (
     HMMPosterior,
     check_probabilities,

@@ -45,6 +45,12 @@ def _table(rows: list[list[str]], header: list[str]) -> str:
     return "\n".join(lines)
 
 
+
+def _emit(args: argparse.Namespace, data: Any, text: str) -> int:
+    """Print `data` as JSON with ``--json``, else `text`; exit status 0."""
+    print(json.dumps(data, indent=2) if args.json else text)
+    return 0
+
 # -- terrains ---------------------------------------------------------------------------------
 def _cmd_terrains(args: argparse.Namespace) -> int:
     from terrainest.physics.terrain import TERRAINS, get_terrain
@@ -306,12 +312,9 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     summary = {"folder": str(folder), "digest": manifest["digest"], "files": len(manifest["files"]),
                "simulated_s": len(manifest["files"]) * config.seconds,
                "wall_s": time.perf_counter() - t0}
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        print(f"dataset {folder}: {summary['files']} recordings, {summary['simulated_s']:g} simulated s "
-              f"in {summary['wall_s']:.1f} s (config {summary['digest'][:12]})")
-    return 0
+    return _emit(args, summary, f"dataset {folder}: {summary['files']} recordings, "
+                 f"{summary['simulated_s']:g} simulated s in {summary['wall_s']:.1f} s "
+                 f"(config {summary['digest'][:12]})")
 
 
 # -- bench --------------------------------------------------------------------------------------
@@ -323,12 +326,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     n = len(BENCHMARKS) if only is None else len(set(only))
     with stages(n, desc="terrainest bench", quiet=args.quiet or args.json) as job:
         report = run_benchmarks(quick=args.quick, only=only, progress=job.stage)
-    if args.json:
-        print(json.dumps({**report["results"], "goals": report["goals"], "machine": report["machine"],
-                          "quick": report["quick"]}, indent=2))
-    else:
-        print(format_table(report))
-    return 0
+    return _emit(args, {**report["results"], "goals": report["goals"], "machine": report["machine"],
+                        "quick": report["quick"]}, format_table(report))
 
 
 # -- evaluate -----------------------------------------------------------------------------------
@@ -396,11 +395,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     result = module.run(**kwargs)
     if args.out:
         Path(args.out).write_text(json.dumps(result, indent=2))
-    if args.json:
-        print(json.dumps(result, indent=2))
-    else:
-        print(_format_result(result))
-    return 0
+    return _emit(args, result, _format_result(result))
 
 
 def _format_result(result: Any, indent: int = 0) -> str:
@@ -465,12 +460,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     path = save_model(est, args.out)
     summary = {"model": str(path), "sensors": list(est.sensor_names_), "classes": list(est.classes_),
                "fusion_weights": est.fusion_weights_, "fit_s": fit_s}
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        print(f"trained on {', '.join(est.classes_)} with sensors {', '.join(est.sensor_names_)} "
-              f"in {summary['fit_s']:.1f} s; wrote {path}")
-    return 0
+    return _emit(args, summary, f"trained on {', '.join(est.classes_)} with sensors "
+                 f"{', '.join(est.sensor_names_)} in {summary['fit_s']:.1f} s; wrote {path}")
 
 
 # -- demo -------------------------------------------------------------------------------------

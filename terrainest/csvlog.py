@@ -127,17 +127,9 @@ def read_csv(
 
 def _check_sample_rate(sample_rate: object) -> float | None:
     """`sample_rate` as a positive finite float (or None), else ValueError."""
-    if sample_rate is None:
-        return None
-    if isinstance(sample_rate, (str, bytes, bool)):
-        raise ValueError(f"sample_rate must be a number in Hz, got {sample_rate!r}")
-    try:
-        sample_rate = float(sample_rate)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"sample_rate must be a number in Hz, got {sample_rate!r}") from None
-    if not (math.isfinite(sample_rate) and sample_rate > 0):
-        raise ValueError(f"sample_rate must be positive and finite, got {sample_rate}")
-    return sample_rate
+    from terrainest.resample import positive_number
+
+    return None if sample_rate is None else positive_number(sample_rate, "sample_rate", "Hz")
 
 
 def _check_time_unit(time_unit: object) -> float:

@@ -29,7 +29,7 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
-from terrainest.recording import Recording, load_recording
+from terrainest.recording import Recording, atomic_write, load_recording
 
 __all__ = [
     "RIGS",
@@ -358,34 +358,9 @@ def _complete(out: Path, manifest: Mapping[str, Any]) -> bool:
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    """Write `text` to `path` through a temporary file and a rename (readers never see half).
-
-    The temporary file is created with mode 0o666 and so gets the permissions the umask leaves,
-    like any file the user writes (`tempfile.mkstemp` would make it 0o600).
-    """
-    fd, tmp = _create_temporary(path)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
-def _create_temporary(path: Path) -> tuple[int, str]:
-    """A new file next to `path` (hidden, unique name), opened for writing; mode 0o666 & ~umask."""
-    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
-    for _ in range(100):
-        tmp = str(path.parent / f".{path.name}.{os.urandom(6).hex()}.tmp")
-        try:
-            return os.open(tmp, flags, 0o666), tmp
-        except FileExistsError:
-            continue
-    raise FileExistsError(f"could not create a temporary file next to {path}")
+    """Write `text` to `path` through a temporary file and a rename (readers never see half);
+    the file gets the permissions the umask leaves, like any file the user writes."""
+    atomic_write(path, lambda fh: fh.write(text), binary=False)
 
 
 def load_dataset(folder: "str | os.PathLike", *, verify: bool = True) -> dict[str, list[Recording]]:

@@ -1,19 +1,13 @@
 """`TerrainEstimator`: measurement models of several sensors fused by a Bayesian terrain filter.
 
-The estimator is wiring over three parts, each in its own module:
-
-- per sensor, a front end (`terrainest.frontend.SensorFrontEnd`): bumps cut out, disturbance
-  observers' reliability, and the measurement model's log-likelihood per hypothesis, from a block
-  of samples to one `terrainest.filters.WindowMeasurement`;
-- the fusion of every sensor's measurement in one filter step (`terrainest.filters.fuse_step`:
-  the joint terrain x look model, floored and tempered likelihoods);
-- the run-time state of one pass (`terrainest.session.Session`: belief, property filter,
-  auto-labelling by seed B's section IV rules).
-
-`fit` learns the front ends and the fusion weights (`terrainest.training`). `run` is the batch
-form of `step`: both cut the same blocks and measure them with the same code, so their outputs
-are equal. Neither changes the fitted estimator: classes created on the way come back in the
-trace (`BeliefTrace.created`) and join the estimator only through `adopt`.
+Wiring over three parts: per sensor a front end (`terrainest.frontend`: bumps cut out, observer
+reliability, the measurement model's log-likelihood per hypothesis, from a block of samples to a
+`terrainest.filters.WindowMeasurement`); the fusion of every sensor's window in one filter step
+(`terrainest.filters.fuse_step`); and the run-time state of one pass (`terrainest.session`:
+belief, properties, seed B's auto-labelling). `fit` learns the front ends and the fusion weights
+(`terrainest.training`). `run` is the batch form of `step` (the same blocks, measured by the same
+code). Neither changes the fitted estimator: classes created on the way come back in
+`BeliefTrace.created` and join only through `adopt`.
 """
 
 from __future__ import annotations
@@ -34,10 +28,10 @@ from terrainest.frontend import BlockStream, SensorFrontEnd, bump_mask, recordin
 from terrainest.recording import Recording
 from terrainest.session import Session
 from terrainest.training import (balanced, fit_observers, fit_sensor_model, learn_fusion,
-                                 training_windows)
+                                 refit_front_ends, shared_classes, training_windows)
 
 __all__ = ["TerrainEstimator", "BeliefTrace", "PROPERTY_NAMES", "DEFAULT_LOOK_ALIKE",
-           "default_sensors"]
+           "default_sensors", "default_sensor_model"]
 
 #: Look-alike probabilities of the default sensors not named in `TerrainEstimator`'s
 #: ``look_alike``; every other sensor gets `terrainest.measurement.FeatureNovelty`'s 0.5. The
@@ -47,12 +41,22 @@ DEFAULT_LOOK_ALIKE: dict[str, float] = {"leg": 0.9}
 
 
 def default_sensors() -> dict[str, Any]:
-    """Fresh unfitted default measurement models by sensor name (``"leg"``, ``"whisker"``)."""
+    """Fresh unfitted default measurement models by sensor name: the leg's echo state network
+    with a one-hot readout, the whisker's eigen-feature classifier on log eigenvalues (their
+    spread within a terrain is multiplicative)."""
     from terrainest.models.eigen import EigenFeatureClassifier
     from terrainest.models.esn import EchoStateClassifier
 
     return {"leg": EchoStateClassifier(readout="onehot"),
             "whisker": EigenFeatureClassifier(log_eigenvalues=True, C=10.0)}
+
+
+def default_sensor_model() -> Any:
+    """A fresh unfitted default measurement model for a sensor of any other name (an IMU, motor
+    currents, ...): spectral features of each channel with a logistic readout (docs/defaults.md)."""
+    from terrainest.models.spectral import SpectralFeatureClassifier
+
+    return SpectralFeatureClassifier()
 
 
 class TerrainEstimator(BaseEstimator):
@@ -63,9 +67,8 @@ class TerrainEstimator(BaseEstimator):
     Parameters
     ----------
     sensors : dict of str -> classifier, optional
-        Unfitted measurement models by sensor name; default `default_sensors()` (the leg's
-        echo state network with a one-hot readout, the whisker's eigen-feature classifier on
-        log eigenvalues: their spread within a terrain is multiplicative).
+        Unfitted measurement models by sensor name; default `default_sensors()` for "leg" and
+        "whisker" and `default_sensor_model()` for a sensor of any other name.
     window : float
         Window length in s (seed B: 1.5 s).
     hop : float, optional
@@ -164,11 +167,18 @@ class TerrainEstimator(BaseEstimator):
         """Time between window starts in s (`hop`, else half the `window`)."""
         return float(self.hop if self.hop is not None else 0.5 * self.window)
 
-    def sensor_specs(self) -> dict[str, Any]:
-        """The unfitted measurement models by sensor name (`sensors` or the defaults)."""
-        sensors = default_sensors() if self.sensors is None else dict(self.sensors)
-        if not sensors:
-            raise ValueError("sensors must name at least one measurement model")
+    def sensor_specs(self, names: Sequence[str] = ()) -> dict[str, Any]:
+        """The unfitted measurement models by sensor name: `sensors`, or the defaults (with
+        `default_sensor_model` for every one of `names` that is not a default sensor)."""
+        if self.sensors is not None:
+            sensors = dict(self.sensors)
+            if not sensors:
+                raise ValueError("sensors must name at least one measurement model")
+            return sensors
+        sensors = default_sensors()
+        for name in names:
+            if name not in sensors:
+                sensors[name] = default_sensor_model()
         return sensors
 
     def look_alike_of(self, sensor: str) -> float | None:
@@ -204,7 +214,7 @@ class TerrainEstimator(BaseEstimator):
             between recordings, not one draw of it.
         """
         check_estimator_params(self)
-        specs = self.sensor_specs()
+        specs = self.sensor_specs(list(recordings) if isinstance(recordings, Mapping) else ())
         check_fit_input(self, recordings, specs)
         rng = as_generator(self.random_state)
         self.sensor_names_ = tuple(s for s in specs if s in recordings)
@@ -212,16 +222,7 @@ class TerrainEstimator(BaseEstimator):
         self.sample_rates_ = {s: float(recordings[s][0].sample_rate) for s in self.sensor_names_}
         parts = {s: self._fit_front(s, list(recordings[s])) for s in self.sensor_names_}
         panels = {s: p[2] for s, p in parts.items()}
-        classes = None
-        for s, (_, y, _) in panels.items():
-            cls = tuple(sorted(set(y.tolist())))
-            if classes is not None and cls != classes:
-                raise ValueError(f"sensor {s!r} was trained on terrains {cls}, others on "
-                                 f"{classes}; give every sensor recordings of the same terrains")
-            classes = cls
-        if len(classes) < 2:
-            raise ValueError("fit needs labelled recordings of at least two terrains")
-        self.classes_ = classes
+        self.classes_ = classes = shared_classes(panels)
         self.train_windows_ = {s: (X, y) for s, (X, y, _) in panels.items()}
         self.front_ends_ = {}
         for s in self.sensor_names_:
@@ -284,7 +285,7 @@ class TerrainEstimator(BaseEstimator):
         blocks, truth = {}, None
         for s, rec in recordings.items():
             fe = session.front_ends[s]
-            blocks[s] = recording_blocks(rec, starts, fe.length, fe.lead)
+            blocks[s] = recording_blocks(rec, starts, fe.length, fe.lead, fe.ahead)
             _, y = windows_at(rec, starts, self.window)
             truth = y if truth is None else np.where(truth == "", y, truth)
         t_end = starts + self.window
@@ -321,6 +322,10 @@ class TerrainEstimator(BaseEstimator):
     def step(self, samples: Mapping[str, Any]) -> list[dict[str, Any]]:
         """Stream samples at the sensor rate; returns one result per window completed.
 
+        A window is complete when its samples and the front end's `ahead` samples after it
+        have arrived (half the exciser's baseline: 1 s at 100 Hz with the defaults, 0 without
+        an exciser); `finish` measures the windows still waiting at the end of the stream.
+
         Parameters
         ----------
         samples : dict of str -> array, shape (m_s, n_channels_s)
@@ -332,8 +337,8 @@ class TerrainEstimator(BaseEstimator):
         list of dict
             For every window completed: ``posterior`` (over the session's hypotheses), ``map``,
             ``event`` (a created or retrained class, or None), ``property_mean``,
-            ``property_std``, ``loglik`` and ``weight`` per sensor. Equal to the rows of `run`
-            over the same samples.
+            ``property_std``, ``loglik`` and ``weight`` per sensor. With `finish`, equal to
+            the rows of `run` over the same samples.
         """
         self._check_fitted()
         checked = check_step_samples(self, samples)
@@ -342,15 +347,35 @@ class TerrainEstimator(BaseEstimator):
             streams = {s: BlockStream(n_channels=len(self.channels_[s]),
                                       sample_rate=self.sample_rates_[s], hop=self.hop_seconds,
                                       length=session.front_ends[s].length,
-                                      lead=session.front_ends[s].lead)
+                                      lead=session.front_ends[s].lead,
+                                      ahead=session.front_ends[s].ahead)
                        for s in self.sensor_names_}
             self._live = {"session": session, "streams": streams, "k": 0}
         live = self._live
         session, streams = live["session"], live["streams"]
         for s, a in checked.items():
             streams[s].push(a)
+        return self._stream_windows(lambda st, k: st.ready(k))
+
+    def finish(self) -> list[dict[str, Any]]:
+        """End the stream: the windows whose samples have all arrived but which still wait for
+        the samples after them (`SensorFrontEnd.ahead`) are measured as `run` measures the last
+        windows of a recording (nothing after its end). Returns their results (as `step`);
+        the next `step` starts a new stream. `step` over a recording's samples, then `finish`,
+        gives exactly the rows of `run`."""
+        self._check_fitted()
+        if getattr(self, "_live", None) is None:
+            return []
+        rows = self._stream_windows(lambda st, k: st.complete(k))
+        self._live = None
+        return rows
+
+    def _stream_windows(self, available: Any) -> list[dict[str, Any]]:
+        """Measure and filter every streamed window `available(stream, k)` says can be."""
+        live = self._live
+        session, streams = live["session"], live["streams"]
         results = []
-        while all(st.ready(live["k"]) for st in streams.values()):
+        while streams and all(available(st, live["k"]) for st in streams.values()):
             k = live["k"]
             t = k * self.hop_seconds + self.window
             measured = {s: session.front_ends[s].measure(st.block(k)[None], np.array([t]))
@@ -383,13 +408,7 @@ class TerrainEstimator(BaseEstimator):
                                           np.concatenate([y, np.full(len(Xb), c["name"])]))
             if c.get("properties") is not None:
                 self.class_properties_[c["name"]] = np.asarray(c["properties"], dtype=float)
-        specs = self.sensor_specs()
-        for s in self.sensor_names_:
-            model = fit_sensor_model(specs[s], *balanced(*self.train_windows_[s],
-                                                        self.max_per_class, rng),
-                                     novelty=self.new_terrain, look_alike=self.look_alike_of(s),
-                                     rng=rng)
-            self.front_ends_[s] = self.front_ends_[s].with_model(model, classes)
+        self.front_ends_ = refit_front_ends(self, self.front_ends_, self.train_windows_, classes, rng)
         self.classes_ = classes
         self.run_seed_ = int(rng.integers(2**31))
         self._live = None

@@ -33,17 +33,18 @@ __all__ = ["LEAD_IN", "SensorFrontEnd", "recording_blocks", "BlockStream", "bump
 LEAD_IN = 1.0
 
 
-def recording_blocks(rec: Recording, starts: np.ndarray, length: int, lead: int) -> np.ndarray:
+def recording_blocks(rec: Recording, starts: np.ndarray, length: int, lead: int,
+                     ahead: int = 0) -> np.ndarray:
     """The blocks of `rec` for windows beginning at times `starts` (s).
 
     Returns
     -------
-    ndarray, shape (n_windows, n_channels, lead + length)
-        From `lead` samples before the first sample at or after each start; samples before the
-        recording or past its end are NaN.
+    ndarray, shape (n_windows, n_channels, lead + length + ahead)
+        From `lead` samples before the first sample at or after each start to `ahead` samples
+        after the window; samples before the recording or past its end are NaN.
     """
     first = np.searchsorted(rec.t, starts - 1e-9 / rec.sample_rate, side="left")
-    idx = first[:, None] + np.arange(-lead, length)[None, :]
+    idx = first[:, None] + np.arange(-lead, length + ahead)[None, :]
     inside = (idx >= 0) & (idx < rec.n_samples)
     X = rec.signals[np.clip(idx, 0, rec.n_samples - 1)].transpose(0, 2, 1).copy()
     X[np.broadcast_to(~inside[:, None, :], X.shape)] = np.nan
@@ -64,6 +65,12 @@ def bump_mask(signals: np.ndarray, exciser: Any, pooled: Any = None,
     if pooled_flags is not None:
         bad |= pooled_flags.bump.any(axis=1)
     return bad
+
+
+def _head(flags: Any, n: int) -> Any:
+    """The first `n` samples of an observer's per-sample flags (a causal filter's flags over a
+    shorter signal)."""
+    return type(flags)(*(f[:n] for f in flags))
 
 
 class SensorFrontEnd:
@@ -112,8 +119,22 @@ class SensorFrontEnd:
 
     @property
     def lead(self) -> int:
-        """Samples of lead-in before a window."""
-        return int(round(LEAD_IN * self.sample_rate))
+        """Samples of lead-in before a window: at least `LEAD_IN` s, and as many as the
+        front end's filters need to forget where the block began (the exciser's running median
+        of the running median spans one `baseline_length`; the observers' innovation scale
+        decays over `scale_memory` samples, of which two are seen)."""
+        need = [int(round(LEAD_IN * self.sample_rate))]
+        if self.exciser is not None:
+            need.append(int(self.exciser.baseline_length))
+        need += [int(math.ceil(2 * getattr(o, "scale_memory", 0.0))) for o in self.observers.values()]
+        return max(need)
+
+    @property
+    def ahead(self) -> int:
+        """Samples after a window that it waits for: half the exciser's centred baseline, so a
+        window is cut as its training windows were (the exciser ran over whole training
+        recordings); 0 without an exciser (the observers are causal)."""
+        return 0 if self.exciser is None else int(self.exciser.baseline_length) // 2
 
     @property
     def hypotheses(self) -> tuple[str, ...]:
@@ -157,7 +178,7 @@ class SensorFrontEnd:
 
         Parameters
         ----------
-        blocks : ndarray, shape (n, n_channels, lead + length)
+        blocks : ndarray, shape (n, n_channels, lead + length + ahead)
             Raw samples (NaN = lost or before the recording), uncut.
         t : ndarray, shape (n,)
             End time of each window (s).
@@ -173,6 +194,11 @@ class SensorFrontEnd:
         pooled: list[Any] = [None] * n
         for i in range(n):
             cuts[i], pooled[i] = self._cut_block(blocks[i])
+        if self.ahead:  # the samples after the window served the cuts only
+            stop = self.lead + self.length
+            blocks, cuts = blocks[:, :, :stop], cuts[:, :stop]
+            pooled = [None if fl is None else _head(fl, fl.lost.shape[0] - self.ahead)
+                      for fl in pooled]
         panels = np.where(cuts[:, None, :], np.nan, blocks)[:, :, self.lead:]
         observed = None
         if self.observers:
@@ -212,12 +238,14 @@ class BlockStream:
     """Samples of one sensor as they arrive, cut into the blocks `SensorFrontEnd.measure` takes.
 
     Window ``k`` starts at sample ``ceil(k hop fs)`` of the stream; its block holds the `lead`
-    samples before it (NaN before the stream began) and its `length` samples.
+    samples before it (NaN before the stream began), its `length` samples and the `ahead`
+    samples after it, so it is ready `ahead` samples after its end.
     """
 
     def __init__(self, *, n_channels: int, sample_rate: float, hop: float, length: int,
-                 lead: int) -> None:
+                 lead: int, ahead: int = 0) -> None:
         self.sample_rate, self.hop, self.length, self.lead = float(sample_rate), float(hop), length, lead
+        self.ahead = int(ahead)
         self._history = np.full((lead, n_channels), np.nan)
         self._stream = np.zeros((0, n_channels))
         self._dropped = 0
@@ -230,13 +258,20 @@ class BlockStream:
         self._stream = np.concatenate([self._stream, samples])
 
     def ready(self, k: int) -> bool:
+        return self._stream.shape[0] >= self.start(k) - self._dropped + self.length + self.ahead
+
+    def complete(self, k: int) -> bool:
+        """Window `k`'s own samples have arrived (its `ahead` samples may not have)."""
         return self._stream.shape[0] >= self.start(k) - self._dropped + self.length
 
     def block(self, k: int) -> np.ndarray:
-        """Window `k`'s block, shape (n_channels, lead + length)."""
-        a = self.start(k) - self._dropped
-        joined = np.concatenate([self._history, self._stream[: a + self.length]])
-        return joined[joined.shape[0] - self.lead - self.length:].T
+        """Window `k`'s block, shape (n_channels, lead + length + ahead); at the end of the
+        stream the `ahead` samples not received are NaN (as past the end of a recording)."""
+        stop = self.start(k) - self._dropped + self.length + self.ahead
+        missing = max(0, stop - self._stream.shape[0])
+        joined = np.concatenate([self._history, self._stream[:stop],
+                                 np.full((missing, self._stream.shape[1]), np.nan)])
+        return joined[joined.shape[0] - self.lead - self.length - self.ahead:].T
 
     def release(self, k_next: int) -> None:
         """Forget what no window from `k_next` on needs (keeping its lead-in)."""

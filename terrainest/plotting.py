@@ -23,6 +23,16 @@ def _pyplot():
     return plt
 
 
+
+def _save(plt: Any, fig: Any, path: "str | os.PathLike", *, rect: Any = None) -> Path:
+    """Lay `fig` out (within `rect` of the figure, if given), write it to `path` (PNG, 110 dpi),
+    close it and return the path."""
+    fig.tight_layout(**({} if rect is None else {"rect": rect}))
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
 def terrain_colours(names: Sequence[str]) -> dict[str, Any]:
     """A stable colour per terrain name ("new" is always black)."""
     plt = _pyplot()
@@ -71,11 +81,7 @@ def plot_recording(rec: Any, path: "str | os.PathLike", *, title: str | None = N
         fig.legend(handles, [n for n in colours if n != "new"], loc="upper right", fontsize=8,
                    ncol=min(6, len(handles)))
     fig.suptitle(title or f"{rec.meta.get('rig', 'recording')}: {', '.join(rec.channels)}", fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.94))
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path, rect=(0, 0, 1, 0.94))
 
 
 def plot_confusion(matrix: Any, rows: Sequence[str], cols: Sequence[str], path: "str | os.PathLike",
@@ -94,11 +100,7 @@ def plot_confusion(matrix: Any, rows: Sequence[str], cols: Sequence[str], path: 
     ax.set_xlabel("predicted")
     ax.set_ylabel("actual")
     ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_belief(t: Any, probs: Any, hypotheses: Sequence[str], path: "str | os.PathLike", *,
@@ -145,11 +147,7 @@ def plot_belief(t: Any, probs: Any, hypotheses: Sequence[str], path: "str | os.P
     ax.set_title(title or "belief over time (top strip: true terrain; hatched: sensor loss; red marks: bumps)",
                  fontsize=9)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_detection_rates(table: dict, path: "str | os.PathLike", *, title: str = "") -> Path:
@@ -169,11 +167,7 @@ def plot_detection_rates(table: dict, path: "str | os.PathLike", *, title: str =
     ax.set_ylim(0, 105)
     ax.set_title(title or "new terrain detected (solid) / known accepted (dashed)", fontsize=9)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_property_weights(estimates: dict, path: "str | os.PathLike", *, title: str = "") -> Path:
@@ -193,8 +187,4 @@ def plot_property_weights(estimates: dict, path: "str | os.PathLike", *, title: 
         ax.tick_params(axis="x", labelsize=8, rotation=30)
     axes[0, 0].set_ylabel("weight x_nearest")
     fig.suptitle(title or "property estimate of an unknown terrain (two nearest known terrains)", fontsize=9)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)

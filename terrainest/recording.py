@@ -464,10 +464,17 @@ def atomic_savez(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> N
     path = Path(path)
     if not path.parent.exists():
         raise ValueError(f"cannot write {path}: folder {path.parent} does not exist")
-    fd, tmp = _create_temporary(path)
+    atomic_write(path, lambda fh: _write_npz(fh, arrays), binary=True)
+
+
+def atomic_write(path: Path, write: Any, *, binary: bool) -> None:
+    """Call ``write(fh)`` on a new hidden file next to `path`, then rename it to `path`, so
+    readers never see half a file; the temporary file is removed if anything fails. Its mode
+    is ``0o666`` less the umask."""
+    fd, tmp = _create_temporary(Path(path))
     try:
-        with os.fdopen(fd, "wb") as fh:
-            _write_npz(fh, arrays)
+        with os.fdopen(fd, "wb" if binary else "w") as fh:
+            write(fh)
         os.replace(tmp, path)
     except BaseException:
         try:

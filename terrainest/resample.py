@@ -66,8 +66,8 @@ def resample(recording: Recording, sample_rate: float, *, max_gap: float | None 
     """
     if not isinstance(recording, Recording):
         raise TypeError(f"recording must be a Recording, got {type(recording).__name__}")
-    rate = _positive(sample_rate, "sample_rate", "Hz")
-    gap = 3.0 / recording.sample_rate if max_gap is None else _positive(max_gap, "max_gap", "s")
+    rate = positive_number(sample_rate, "sample_rate", "Hz")
+    gap = 3.0 / recording.sample_rate if max_gap is None else positive_number(max_gap, "max_gap", "s")
     t = recording.t
     span = (t[-1] - t[0]) * rate
     if span >= MAX_SAMPLES:
@@ -175,7 +175,7 @@ def _roundest(lo: float, hi: float, centre: float) -> float:
     return centre
 
 
-def _positive(value: object, name: str, unit: str) -> float:
+def positive_number(value: object, name: str, unit: str) -> float:
     """`value` as a positive finite float, else ValueError naming the argument."""
     try:
         if isinstance(value, (str, bytes, bool)):

@@ -22,7 +22,7 @@ from terrainest.catalogue import PROPERTY_NAMES
 from terrainest.filters.fuse import FusionFilter, FusionParams, WindowMeasurement
 from terrainest.filters.hmm import sticky_transition_matrix
 from terrainest.filters.properties import PropertyFilter
-from terrainest.training import balanced, fit_sensor_model
+from terrainest.training import refit_front_ends
 
 __all__ = ["Session", "property_measurement"]
 
@@ -176,12 +176,7 @@ class Session:
                 self.train[s] = (np.concatenate([X, Xb]), np.concatenate([y, np.full(len(Xb), name)]))
                 old = record["windows"].get(s)
                 record["windows"][s] = Xb if old is None else np.concatenate([old, Xb])
-        specs = est.sensor_specs()
-        for s in est.sensor_names_:
-            Xs, ys = balanced(*self.train[s], est.max_per_class, self.rng)
-            model = fit_sensor_model(specs[s], Xs, ys, novelty=est.new_terrain,
-                                     look_alike=est.look_alike_of(s), rng=self.rng)
-            self.front_ends[s] = self.front_ends[s].with_model(model, self.classes)
+        self.front_ends = refit_front_ends(est, self.front_ends, self.train, self.classes, self.rng)
 
     def _buffer_properties(self, windows: Mapping[str, np.ndarray]) -> tuple[Any, Any]:
         """Properties of the buffered new terrain: the sensors' fused mean log-posterior over

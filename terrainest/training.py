@@ -25,7 +25,8 @@ from terrainest.measurement import SensorModel
 from terrainest.recording import Recording
 from terrainest.reliability import observer_signals
 
-__all__ = ["fit_observers", "training_windows", "balanced", "fit_sensor_model", "learn_fusion"]
+__all__ = ["fit_observers", "training_windows", "balanced", "fit_sensor_model", "learn_fusion",
+           "refit_front_ends", "shared_classes"]
 
 #: Samples of a terrain a recording must hold for that terrain to get its own observer.
 MIN_OBSERVER_SAMPLES = 200
@@ -97,6 +98,34 @@ def fit_sensor_model(spec: Any, X: np.ndarray, y: np.ndarray, *, novelty: bool,
     model = SensorModel(spec, novelty=novelty, look_alike=look_alike,
                         random_state=int(rng.integers(2**31)))
     return model.fit(X, y)
+
+
+def shared_classes(panels: Mapping[str, tuple]) -> tuple[str, ...]:
+    """The terrains every sensor's training windows (sensor -> (X, y, ...)) hold, sorted; a
+    ValueError when the sensors disagree or fewer than two terrains are given."""
+    classes = None
+    for s, (_, y, *_) in panels.items():
+        cls = tuple(sorted(set(y.tolist())))
+        if classes is not None and cls != classes:
+            raise ValueError(f"sensor {s!r} was trained on terrains {cls}, others on "
+                             f"{classes}; give every sensor recordings of the same terrains")
+        classes = cls
+    if classes is None or len(classes) < 2:
+        raise ValueError("fit needs labelled recordings of at least two terrains")
+    return classes
+
+
+def refit_front_ends(est: Any, front_ends: Mapping[str, Any], train: Mapping[str, tuple],
+                     classes: Sequence[str], rng: np.random.Generator) -> dict[str, Any]:
+    """Every sensor's front end with a model refitted on `train` (sensor -> (X, y)), for the
+    classes `classes` (known and created): balanced, then fitted, sensor by sensor."""
+    specs = est.sensor_specs(est.sensor_names_)
+    out = dict(front_ends)
+    for s in est.sensor_names_:
+        model = fit_sensor_model(specs[s], *balanced(*train[s], est.max_per_class, rng),
+                                 novelty=est.new_terrain, look_alike=est.look_alike_of(s), rng=rng)
+        out[s] = front_ends[s].with_model(model, classes)
+    return out
 
 
 def _out_of_fold(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes: Sequence[str],

@@ -67,7 +67,7 @@ def assert_trace_valid(est, trace, n_windows=None):
         assert trace.probs.shape[0] == n_windows
     assert np.all(np.isfinite(trace.probs)) and np.all(trace.probs >= 0)
     np.testing.assert_allclose(trace.probs.sum(axis=1), 1.0, atol=1e-9)
-    assert set(trace.map.tolist()) <= set(est.hypotheses)
+    assert set(trace.map.tolist()) <= set(est.hypotheses) | {""}  # "": not informed
     assert np.all(np.diff(trace.t) > 0)
     for s, sp in trace.sensor_probs.items():
         ok = ~np.isnan(sp).all(axis=1)
@@ -171,6 +171,13 @@ def _chunks(recs, sizes_s):
     return out
 
 
+def _check_row(est, res):
+    p = np.asarray(res["posterior"])
+    assert p.shape == (len(est.hypotheses),)
+    assert np.all(np.isfinite(p)) and np.all(p >= 0) and abs(p.sum() - 1) < 1e-9
+    assert res["map"] in est.hypotheses + ("",)
+
+
 @settings(FUZZ, max_examples=fuzz_examples(15))
 @given(seed=st.integers(0, 50), sizes=st.lists(st.sampled_from([0.02, 0.1, 0.5, 1.0, 1.5, 3.0]),
                                                 min_size=1, max_size=12),
@@ -185,10 +192,10 @@ def test_step_streams_valid_posteriors(est, seed, sizes, lost):
         delivered += chunk["imu"].shape[0]
         for res in est.step(chunk):
             windows += 1
-            p = np.asarray(res["posterior"])
-            assert p.shape == (len(est.hypotheses),)
-            assert np.all(np.isfinite(p)) and np.all(p >= 0) and abs(p.sum() - 1) < 1e-9
-            assert res["map"] in est.hypotheses
+            _check_row(est, res)
+    for res in est.finish():  # the windows waiting for the samples after them
+        windows += 1
+        _check_row(est, res)
     seconds = delivered / RATES["imu"]  # chunks past the end of the course are empty
     hop = est.hop_seconds  # default: half the 1.5 s window
     assert windows == (int((seconds - 1.5) / hop + 1e-9) + 1 if seconds >= 1.5 else 0)

@@ -8,7 +8,8 @@ measurement models, and run over every test run. Reported per estimator: the per
 accuracy of the single-window classifier and of the filter (all windows, including the first
 ones of each run while the belief settles), mean and spread over the splits.
 
-Rerun: ``terrainest evaluate --protocol borealtc --data DIR --seed 0 --json``.
+Rerun: ``terrainest evaluate --protocol borealtc --data DIR --seed 0 --json`` (``--quick``:
+the first two splits). Results and run times: ``docs/protocols.md``.
 """
 
 from __future__ import annotations
@@ -37,9 +38,42 @@ def make_estimator(sensors, *, window: float = 3.0, expected_duration: float = 3
                             max_per_class=100000, random_state=random_state, **options)
 
 
-def run(*, data: Any = None, seed: int = 0, splits: int = 10, window: float = 3.0,
+def _first_runs(runs: list, runs_per_class: int | None) -> list:
+    """The first `runs_per_class` runs of every class, in their order (all runs for None)."""
+    if runs_per_class is None:
+        return runs
+    kept: dict[str, int] = {}
+    subset = []
+    for r in runs:
+        if kept.get(r.terrain, 0) < runs_per_class:
+            subset.append(r)
+            kept[r.terrain] = kept.get(r.terrain, 0) + 1
+    return subset
+
+
+def _scores(est: Any, test: list, sensors: tuple[str, ...]) -> tuple[float, float]:
+    """Filtered accuracy and single-window accuracy of a fitted estimator over the test runs,
+    pooled over windows; the single-window call is the most probable class of the sensors'
+    per-window posteriors fused with the estimator's fusion weights."""
+    filtered, single = [], []
+    for r in test:
+        trace = est.run({s: getattr(r, s) for s in sensors})
+        filtered.append(trace.correct())
+        fused_single = sum(np.nan_to_num(np.log(np.clip(trace.sensor_probs[s], 1e-12, 1)))
+                           * est.fusion_weights_[s] for s in sensors)
+        single.append(np.array(trace.hypotheses)[np.argmax(fused_single, axis=1)] == trace.truth)
+    return float(np.concatenate(filtered).mean()), float(np.concatenate(single).mean())
+
+
+def _summary(values: list[float]) -> dict[str, Any]:
+    vals = np.array(values)
+    return {"mean": float(vals.mean()), "std": float(vals.std()), "per_split": vals.round(4).tolist()}
+
+
+def run(*, data: Any = None, seed: int = 0, splits: int | None = None, window: float = 3.0,
         expected_duration: float = 300.0, train_fraction: float = 0.7,
-        runs_per_class: int | None = None, progress: bool = False) -> dict[str, Any]:
+        runs_per_class: int | None = None, quick: bool = False,
+        progress: bool = False) -> dict[str, Any]:
     """Evaluate single-sensor and fused filtering on BorealTC.
 
     Parameters
@@ -48,8 +82,8 @@ def run(*, data: Any = None, seed: int = 0, splits: int = 10, window: float = 3.
         The BorealTC folder (default: ``../shared/data/borealtc`` or ``$TERRAINEST_BOREALTC``).
     seed : int
         Seed of the splits and the estimators.
-    splits : int
-        Random train/test splits of the runs.
+    splits : int, optional
+        Random train/test splits of the runs (default 10, quick 2).
     window : float
         Window length in s (windows overlap by half).
     expected_duration : float
@@ -58,6 +92,12 @@ def run(*, data: Any = None, seed: int = 0, splits: int = 10, window: float = 3.
         Fraction of runs used for training in every split.
     runs_per_class : int, optional
         Use only the first runs of every class (for quick checks); default all.
+    quick : bool
+        Fewer splits (2 unless `splits` is given) of all the runs: the first splits of the full
+        protocol (the same seed draws them in the same order), so the same comparison of the
+        three estimators with a wider spread of the mean.
+    progress : bool
+        A progress bar over the splits (tqdm).
 
     Returns
     -------
@@ -67,19 +107,12 @@ def run(*, data: Any = None, seed: int = 0, splits: int = 10, window: float = 3.
     """
     from terrainest.borealtc import load_borealtc
 
+    splits = (2 if quick else 10) if splits is None else splits
     if not (isinstance(splits, int) and splits >= 1):
         raise ValueError(f"splits must be a positive integer, got {splits!r}")
     if not (0 < train_fraction < 1):
         raise ValueError(f"train_fraction must be in (0, 1), got {train_fraction!r}")
-    runs = load_borealtc(data)
-    if runs_per_class is not None:
-        kept: dict[str, int] = {}
-        subset = []
-        for r in runs:
-            if kept.get(r.terrain, 0) < runs_per_class:
-                subset.append(r)
-                kept[r.terrain] = kept.get(r.terrain, 0) + 1
-        runs = subset
+    runs = _first_runs(load_borealtc(data), runs_per_class)
     rng = as_generator(seed)
     setups = {"imu": ("imu",), "pro": ("pro",), "fused": ("imu", "pro")}
     out: dict[str, Any] = {name: {"filtered_accuracy": [], "window_accuracy": [], "fusion_weights": []}
@@ -89,7 +122,7 @@ def run(*, data: Any = None, seed: int = 0, splits: int = 10, window: float = 3.
         from tqdm.auto import tqdm
 
         iterator = tqdm(iterator, desc="borealtc splits")
-    for split in iterator:
+    for _ in iterator:
         order = rng.permutation(len(runs))
         n_train = int(round(train_fraction * len(runs)))
         train = [runs[i] for i in order[:n_train]]
@@ -99,21 +132,13 @@ def run(*, data: Any = None, seed: int = 0, splits: int = 10, window: float = 3.
             est = make_estimator(sensors, window=window, expected_duration=expected_duration,
                                  random_state=split_seed)
             est.fit({s: [getattr(r, s) for r in train] for s in sensors})
-            filtered, single = [], []
-            for r in test:
-                trace = est.run({s: getattr(r, s) for s in sensors})
-                filtered.append(trace.correct())
-                fused_single = sum(np.nan_to_num(np.log(np.clip(trace.sensor_probs[s], 1e-12, 1)))
-                                   * est.fusion_weights_[s] for s in sensors)
-                single.append(np.array(trace.hypotheses)[np.argmax(fused_single, axis=1)] == trace.truth)
-            out[name]["filtered_accuracy"].append(float(np.concatenate(filtered).mean()))
-            out[name]["window_accuracy"].append(float(np.concatenate(single).mean()))
+            filtered, single = _scores(est, test, sensors)
+            out[name]["filtered_accuracy"].append(filtered)
+            out[name]["window_accuracy"].append(single)
             out[name]["fusion_weights"].append(dict(est.fusion_weights_))
     for name in setups:
         for key in ("filtered_accuracy", "window_accuracy"):
-            vals = np.array(out[name][key])
-            out[name][key] = {"mean": float(vals.mean()), "std": float(vals.std()),
-                              "per_split": vals.round(4).tolist()}
+            out[name][key] = _summary(out[name][key])
     out["setup"] = {"runs": len(runs), "splits": splits, "train_fraction": train_fraction,
                     "window_s": window, "step_s": window / 2,
                     "expected_duration_s": expected_duration, "seed": seed,

@@ -9,7 +9,8 @@ import numpy as np
 from terrainest._rng import as_generator
 from terrainest.recording import Recording
 
-__all__ = ["training_recordings", "random_course", "simulate_course", "switch_latencies",
+__all__ = ["training_recordings", "random_course", "simulate_course", "simulated_courses",
+           "switch_latencies",
            "check_train_seconds", "check_train_recordings", "training_seeds", "RIG_OF_SENSOR"]
 
 RIG_OF_SENSOR = {"leg": "leg", "whisker": "whisker"}
@@ -107,6 +108,22 @@ def simulate_course(course: list[tuple[str, float]], *, sensors: Sequence[str] =
     for sensor in sensors:
         rig = make_rig(RIG_OF_SENSOR[sensor])
         out[sensor] = rig.simulate(c, random_state=int(rng.integers(2**31)))
+    return out
+
+
+def simulated_courses(terrains: Sequence[str], n_courses: int, seconds: float, *,
+                      novel: str | None = None, random_state: Any = None) -> list[dict[str, Recording]]:
+    """`n_courses` courses of `seconds` s (`random_course` over `terrains`, with `novel` where
+    given), each driven by both rigs (`simulate_course`): recordings by sensor name.
+
+    Two seeds are drawn from `random_state` per course, in order: the course's, then the
+    rigs'.
+    """
+    rng = as_generator(random_state)
+    out = []
+    for _ in range(int(n_courses)):
+        c = random_course(terrains, seconds, novel=novel, random_state=int(rng.integers(2**31)))
+        out.append(simulate_course(c, random_state=int(rng.integers(2**31))))
     return out
 
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
+import numpy as np
 
 from terrainest._rng import as_generator
 
@@ -73,6 +74,38 @@ def _accuracy(est: Any, courses: Sequence[dict], known: Sequence[str], settle: f
     return (correct / count if count else float("nan")), count
 
 
+def _fault_grid(levels: dict[str, Sequence[float]] | None, quick: bool) -> dict[str, tuple[float, ...]]:
+    """The fault levels to score per kind, sorted, each with level 0; a clear error for a kind
+    `inject_faults` does not know."""
+    grid = dict(QUICK_FAULT_LEVELS if quick else FAULT_LEVELS) if levels is None else dict(levels)
+    unknown = set(grid) - set(FAULT_LEVELS)
+    if unknown:
+        raise ValueError(f"unknown fault kinds {sorted(unknown)}; choose from {sorted(FAULT_LEVELS)}")
+    return {k: tuple(sorted({0.0, *(float(v) for v in vals)})) for k, vals in grid.items()}
+
+
+def _fault_curve(est: Any, courses: Sequence[dict], kind: str, kind_levels: Sequence[float],
+                 clean: dict[str, float], known: Sequence[str], settle: float,
+                 rng: np.random.Generator) -> dict[str, Any]:
+    """Accuracy of every setup per level of one fault kind: level 0 is `clean`; every other
+    level injects the fault into every sensor's recording of every course (a seed from `rng`
+    per course and sensor, in that order)."""
+    from terrainest.physics.sensors import inject_faults
+
+    curve: dict[str, Any] = {"levels": list(kind_levels), "unit": FAULT_UNITS[kind],
+                             **{s: [] for s in SETUPS}}
+    for level in kind_levels:
+        if level == 0.0:
+            for s in SETUPS:
+                curve[s].append(clean[s])
+            continue
+        faulty = [{s: inject_faults(r, **{kind: level}, random_state=int(rng.integers(2**31)))
+                   for s, r in recs.items()} for recs in courses]
+        for s in SETUPS:
+            curve[s].append(_accuracy(est, faulty, known, settle, s)[0])
+    return curve
+
+
 def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = None,
         train_seconds: float | None = None, n_courses: int | None = None,
         course_seconds: float | None = None, levels: dict[str, Sequence[float]] | None = None,
@@ -85,7 +118,9 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
     seed : int
         Master seed (training data, courses, faults).
     quick : bool
-        Smaller study (120 s of training per terrain, 3 courses of 90 s, 3 levels per kind).
+        Smaller study with the same fault kinds and the same shape of curves: 120 s of
+        training per terrain, 3 courses of 90 s, 3 levels per kind (`QUICK_FAULT_LEVELS`),
+        unless given.
     known : sequence of str, optional
         Known terrains; default the catalogue without ``"carpet"`` (as the filter study).
     train_seconds, n_courses, course_seconds : optional
@@ -98,7 +133,7 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
     train_recordings : int
         Recordings the training seconds of every terrain are split over, each its own draw of
         the terrain (seeds ``1000 + seed + 100 i``, as the ``filter`` protocol, whose default
-        is 6; here 1, the setup of the figures measured so far).
+        is 6; here 1, the setup the figures in ``docs/protocols.md`` were measured with).
     progress : bool
         Print one line per kind.
 
@@ -110,21 +145,14 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
     """
     from terrainest.estimator import TerrainEstimator
     from terrainest.evaluation.common import (check_train_recordings, check_train_seconds,
-                                              random_course, simulate_course, training_recordings,
+                                              simulated_courses, training_recordings,
                                               training_seeds)
-    from terrainest.physics.sensors import inject_faults
     from terrainest.physics.terrain import TERRAINS
 
-    if known is None:
-        known = tuple(t for t in TERRAINS if t != "carpet")
-    known = tuple(known)
+    known = tuple(t for t in TERRAINS if t != "carpet") if known is None else tuple(known)
     if len(known) < 2:
         raise ValueError(f"known must name at least two terrains, got {known!r}")
-    grid = dict(QUICK_FAULT_LEVELS if quick else FAULT_LEVELS) if levels is None else dict(levels)
-    unknown = set(grid) - set(FAULT_LEVELS)
-    if unknown:
-        raise ValueError(f"unknown fault kinds {sorted(unknown)}; choose from {sorted(FAULT_LEVELS)}")
-    grid = {k: tuple(sorted({0.0, *(float(v) for v in vals)})) for k, vals in grid.items()}
+    grid = _fault_grid(levels, quick)
     train_seconds = check_train_seconds(train_seconds) or (120.0 if quick else 300.0)
     n_recordings = check_train_recordings(train_recordings)
     n_courses = int(n_courses or (3 if quick else 6))
@@ -134,36 +162,17 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
                                 seeds=training_seeds(seed, n_recordings), progress=progress)
     est = TerrainEstimator(auto_label=False, random_state=int(rng.integers(2**31)))
     est.fit(train)
-    courses = []
-    for _ in range(n_courses):
-        c = random_course(known, course_seconds, random_state=int(rng.integers(2**31)))
-        courses.append(simulate_course(c, random_state=int(rng.integers(2**31))))
-
-    clean = {}
-    windows = 0
+    courses = simulated_courses(known, n_courses, course_seconds, random_state=rng)
+    clean, windows = {}, 0
     for setup in SETUPS:
         clean[setup], n = _accuracy(est, courses, known, settle, setup)
         windows = max(windows, n)
     curves: dict[str, Any] = {}
     for kind, kind_levels in grid.items():
-        curve: dict[str, Any] = {"levels": list(kind_levels), "unit": FAULT_UNITS[kind],
-                                 **{s: [] for s in SETUPS}}
-        for level in kind_levels:
-            if level == 0.0:
-                for s in SETUPS:
-                    curve[s].append(clean[s])
-                continue
-            faulty = []
-            for recs in courses:
-                faulty.append({s: inject_faults(r, **{kind: level},
-                                                random_state=int(rng.integers(2**31)))
-                               for s, r in recs.items()})
-            for s in SETUPS:
-                curve[s].append(_accuracy(est, faulty, known, settle, s)[0])
-        curves[kind] = curve
+        curves[kind] = _fault_curve(est, courses, kind, kind_levels, clean, known, settle, rng)
         if progress:
             print(f"faults: {kind:9s} " + "  ".join(f"{lv:g}:{a:.3f}" for lv, a in
-                                                     zip(curve["levels"], curve["fused"])))
+                                                     zip(curves[kind]["levels"], curves[kind]["fused"])))
     return {
         "clean": clean,
         "curves": curves,

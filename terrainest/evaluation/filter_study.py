@@ -4,17 +4,11 @@ Setup: `TerrainEstimator` with the default measurement models (leg: `EchoStateCl
 whisker: `EigenFeatureClassifier`) is trained on single-terrain recordings of every known
 terrain from both rigs: ``train_recordings`` recordings per terrain (default 6, each with its
 own seed, so its own draw of the terrain and of the sensor noise) sharing ``train_seconds``
-(default 600 s). One long recording per terrain (``train_recordings=1``) shows the models one
-draw of each terrain: over seeds 0-7, fused accuracy with dropout and bumps averaged 96.5% with
-one recording of 300 s and 96.9% with three of 100 s (seed 3: 94.95% and 97.23%; the
-estimator's defaults of then). With the estimator's defaults of now (`new_entry_weight` 1, the
-leg's look-alike probability 0.9), over seeds 0-9, six recordings of 100 s against three:
-fused accuracy with dropout and bumps 97.51% against 97.33% on average (worst seed 95.24%
-against 95.73%), the worst false "new" on known terrain 3.8% against 6.2% (seed 9, known
-windows of the clean courses with a never-seen terrain), the worst share of the never-seen
-terrain's windows called new with faults 91.4% against 91.0%. Test courses are random
-sequences of 5-30 s segments over the known terrains, driven by both rigs (other seeds).
-Conditions:
+(default 600 s). Several recordings show the models how a terrain varies from one recording
+to the next; one long recording per terrain (``train_recordings=1``) shows them one draw of
+each terrain. How the default was chosen, and the figures measured with it:
+``docs/defaults.md``. Test courses are random sequences of 5-30 s segments over the known
+terrains, driven by both rigs (other seeds). Conditions:
 
 - ``clean``; ``dropout`` (20% of each sensor's samples lost in 0.1-1 s gaps); ``bumps`` (0.2
   impulsive disturbances per second); ``both`` (dropout and bumps);
@@ -35,7 +29,8 @@ the settling time) and ``confusion`` (true terrain -> called terrain -> windows,
 filter and for each single-window classifier over the windows it could classify).
 
 Rerun: ``terrainest evaluate --protocol filter --seed 0 --json`` (``--quick`` for a smaller
-version; ``--train-seconds 300 --train-recordings 3`` for another training setup).
+version, see `run`; ``--train-seconds 300 --train-recordings 3`` for another training setup).
+Run times: ``docs/protocols.md``.
 """
 
 from __future__ import annotations
@@ -149,6 +144,104 @@ def errors_by_time_since_switch(tss: np.ndarray, correct: np.ndarray, called_new
     return out
 
 
+def _conditions(dropout: float, bumps: float) -> dict[str, tuple[float, float, bool]]:
+    """The six conditions by name: (dropout fraction, bumps per s, with the never-seen terrain)."""
+    return {"clean": (0.0, 0.0, False), "dropout": (dropout, 0.0, False),
+            "bumps": (0.0, bumps, False), "both": (dropout, bumps, False),
+            "novel": (0.0, 0.0, True), "novel_faults": (dropout, bumps, True)}
+
+
+def _with_faults(recs: dict[str, Any], dropout: float, bumps: float,
+                 rng: np.random.Generator) -> dict[str, Any]:
+    """Every sensor's recording with its own draw of the faults (unchanged when both are 0)."""
+    from terrainest.physics.sensors import inject_faults
+
+    if not (dropout or bumps):
+        return dict(recs)
+    return {s: inject_faults(rec, dropout=dropout, bumps=bumps, random_state=int(rng.integers(2**31)))
+            for s, rec in recs.items()}
+
+
+def _fused_arrays(trace: Any, sc: dict[str, np.ndarray], known: Sequence[str]) -> dict[str, Any]:
+    """What the fused trace of one course adds to a condition's pool: per-window arrays of its
+    scored (steady, known-terrain) windows, its switch latencies (s), its steady posteriors and
+    targets, and each single-window classifier's hits and calls."""
+    from terrainest.evaluation.common import switch_latencies
+
+    scored = sc["steady"] & ~sc["novel"]
+    truth = np.asarray(trace.truth)
+    out: dict[str, Any] = {
+        "tss": trace.time_since_switch()[scored], "called_new": sc["called_new"][scored],
+        "called_fused": np.asarray(trace.map)[scored], "truth_fused": truth[scored],
+        "latencies": switch_latencies(trace.t, trace.truth, trace.map, known),
+        "probs": trace.probs[sc["steady"]], "targets": sc["target"][sc["steady"]],
+        "new_rec": sc["called_new"][sc["steady"] & sc["novel"]],
+        "new_fa": sc["called_new"][sc["steady"] & ~sc["novel"]]}
+    cols = [list(trace.hypotheses).index(k) for k in known]
+    for s in ("leg", "whisker"):
+        sp = trace.sensor_probs[s][:, cols]
+        out[f"{s}_window"], out[f"{s}_window_all"] = window_hits(sp, trace.truth, known, scored)
+        ok, out[f"called_{s}_window"] = window_calls(sp, known, scored)
+        out[f"truth_{s}_window"] = truth[ok]
+    return out
+
+
+def _pool_condition(est: Any, courses: list[dict[str, Any]], known: Sequence[str], dropout: float,
+                    bumps: float, settle: float, rng: np.random.Generator) -> dict[str, list]:
+    """Run the fused estimator and each sensor alone over every course of one condition (faults
+    drawn per course and sensor from `rng`); returns lists of per-course arrays by key (the
+    filtered hits ``fused``, ``leg``, ``whisker`` and `_fused_arrays`' keys)."""
+    pool: dict[str, list] = {}
+    for recs in courses:
+        faulty = _with_faults(recs, dropout, bumps, rng)
+        for setup in ("fused", "leg", "whisker"):
+            trace = est.run(faulty if setup == "fused" else {setup: faulty[setup]})
+            sc = score_trace(trace, known, settle=settle)
+            pool.setdefault(setup, []).append(sc["correct"][sc["steady"] & ~sc["novel"]])
+            if setup == "fused":
+                for key, value in _fused_arrays(trace, sc, known).items():
+                    if key == "latencies":
+                        pool.setdefault(key, []).extend(value)
+                    else:
+                        pool.setdefault(key, []).append(value)
+    return pool
+
+
+def _condition_result(pool: dict[str, list], known: Sequence[str], *, is_novel: bool,
+                      settle: float) -> dict[str, Any]:
+    """The JSON-ready metrics of one condition from its pool (see the module docstring)."""
+    from terrainest.filters.consistency import expected_calibration_error
+
+    cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in pool.items() if k != "latencies"}
+    lat = np.array(pool.get("latencies", []), dtype=float)
+    res: dict[str, Any] = {
+        "fused_filtered_accuracy": float(cat["fused"].mean()),
+        "leg_filtered_accuracy": float(cat["leg"].mean()),
+        "whisker_filtered_accuracy": float(cat["whisker"].mean()),
+        "leg_window_accuracy": float(cat["leg_window"].mean()),
+        "whisker_window_accuracy": float(cat["whisker_window"].mean()),
+        "median_switch_latency_s": float(np.nanmedian(lat)) if np.isfinite(lat).any() else None,
+        "switches_missed": int(np.isnan(lat).sum()),
+        "switches": int(lat.size),
+        "ece": float(expected_calibration_error(cat["probs"], cat["targets"])),
+        "false_alarm_rate": float(cat["new_fa"].mean()),
+    }
+    for s in ("leg", "whisker"):
+        res[f"{s}_window_accuracy_all"] = float(cat[f"{s}_window_all"].mean())
+        res[f"{s}_window_coverage"] = float(cat[f"{s}_window"].size / max(1, cat[f"{s}_window_all"].size))
+    for tail in ("", "_all"):
+        best = max(res[f"leg_window_accuracy{tail}"], res[f"whisker_window_accuracy{tail}"])
+        res[f"best_single_window_accuracy{tail}"] = best
+        res[f"gain_over_best_single_window{tail}"] = res["fused_filtered_accuracy"] - best
+    if is_novel:
+        res["new_terrain_recall"] = float(cat["new_rec"].mean())
+    res["fused_errors_by_time_since_switch"] = errors_by_time_since_switch(
+        cat["tss"], cat["fused"], cat["called_new"], settle=settle)
+    res["confusion"] = {name: confusion(cat[f"truth_{name}"], cat[f"called_{name}"], known)
+                        for name in ("fused", "leg_window", "whisker_window")}
+    return res
+
+
 def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
         known: Sequence[str] | None = None, train_seconds: float | None = None,
         n_courses: int | None = None, course_seconds: float | None = None,
@@ -157,20 +250,47 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
         progress: bool = False) -> dict[str, Any]:
     """Run the filter study; returns plain JSON-ready numbers per condition.
 
-    `train_seconds` (default 600, quick 120) is the training time per terrain, split evenly
-    over `train_recordings` recordings (seeds ``1000 + seed + 100 i``).
+    Parameters
+    ----------
+    seed : int
+        Master seed (training recordings, estimator, courses, faults).
+    quick : bool
+        A smaller study with the same conditions and metrics: 120 s of training per terrain
+        (unless `train_seconds` is given), 2 courses of 90 s per condition (unless given)
+        instead of 6 of 180 s. Its figures are noisier (fewer switches and windows).
+    novel : str
+        The terrain never seen in training.
+    known : sequence of str, optional
+        Known terrains; default the catalogue without `novel`.
+    train_seconds : float, optional
+        Training time per terrain in s (default 600, quick 120), split evenly over
+        `train_recordings` recordings (seeds ``1000 + seed + 100 i``).
+    n_courses, course_seconds : optional
+        Courses per condition and their length in s.
+    dropout, bumps : float
+        Fraction of samples lost, and bumps per second, in the faulty conditions.
+    settle : float
+        Seconds after every switch that are not scored.
+    hop : float, optional
+        The estimator's hop in s (default half its window).
+    train_recordings : int
+        Recordings per terrain the training time is split over (each its own draw).
+    progress : bool
+        Progress bars while the training data is simulated.
+
+    Returns
+    -------
+    dict
+        Per condition (``clean``, ``dropout``, ``bumps``, ``both``, ``novel``,
+        ``novel_faults``) the metrics of the module docstring, and ``setup``.
     """
     from terrainest.estimator import TerrainEstimator
     from terrainest.evaluation.common import (check_train_recordings, check_train_seconds,
-                                              random_course, simulate_course, switch_latencies,
-                                              training_recordings, training_seeds)
-    from terrainest.filters.consistency import expected_calibration_error
-    from terrainest.physics.sensors import inject_faults
+                                              simulated_courses, training_recordings,
+                                              training_seeds)
     from terrainest.physics.terrain import TERRAINS
 
-    if known is None:
-        known = tuple(t for t in TERRAINS if t != novel)
-    known = tuple(known)
+    known = tuple(t for t in TERRAINS if t != novel) if known is None else tuple(known)
     if novel in known:
         raise ValueError(f"the never-seen terrain {novel!r} must not be among the known terrains")
     n_recordings = check_train_recordings(train_recordings)
@@ -179,86 +299,16 @@ def run(*, seed: int = 0, quick: bool = False, novel: str = "carpet",
     course_seconds = course_seconds or (90.0 if quick else 180.0)
     rng = as_generator(seed)
     train = training_recordings(known, seconds=train_seconds / n_recordings,
-                                seeds=training_seeds(seed, n_recordings),
-                                progress=progress)
+                                seeds=training_seeds(seed, n_recordings), progress=progress)
     est = TerrainEstimator(auto_label=False, hop=hop, random_state=int(rng.integers(2**31)))
     est.fit(train)
-    conditions = {"clean": (0.0, 0.0, False), "dropout": (dropout, 0.0, False),
-                  "bumps": (0.0, bumps, False), "both": (dropout, bumps, False),
-                  "novel": (0.0, 0.0, True), "novel_faults": (dropout, bumps, True)}
-    courses = {False: [], True: []}
-    for is_novel in (False, True):
-        for k in range(n_courses):
-            c = random_course(known, course_seconds, novel=novel if is_novel else None,
-                              random_state=int(rng.integers(2**31)))
-            courses[is_novel].append(simulate_course(c, random_state=int(rng.integers(2**31))))
+    courses = {is_novel: simulated_courses(known, n_courses, course_seconds,
+                                           novel=novel if is_novel else None, random_state=rng)
+               for is_novel in (False, True)}
     results: dict[str, Any] = {}
-    for name, (drop, bump, is_novel) in conditions.items():
-        acc: dict[str, list] = {"fused": [], "leg": [], "whisker": [], "leg_window": [],
-                                "whisker_window": [], "leg_window_all": [], "whisker_window_all": []}
-        lat, probs, targets, new_rec, new_fa = [], [], [], [], []
-        tss, called_new = [], []
-        called = {"fused": [], "leg_window": [], "whisker_window": []}
-        truths = {"fused": [], "leg_window": [], "whisker_window": []}
-        for j, recs in enumerate(courses[is_novel]):
-            faulty = {}
-            for s, rec in recs.items():
-                if drop or bump:
-                    rec = inject_faults(rec, dropout=drop, bumps=bump, random_state=int(rng.integers(2**31)))
-                faulty[s] = rec
-            for setup in ("fused", "leg", "whisker"):
-                sensors = faulty if setup == "fused" else {setup: faulty[setup]}
-                trace = est.run(sensors)
-                sc = score_trace(trace, known, settle=settle)
-                scored = sc["steady"] & ~sc["novel"]
-                acc[setup].append(sc["correct"][scored])
-                if setup == "fused":
-                    tss.append(trace.time_since_switch()[scored])
-                    called_new.append(sc["called_new"][scored])
-                    called["fused"].append(np.asarray(trace.map)[scored])
-                    truths["fused"].append(np.asarray(trace.truth)[scored])
-                    lat += switch_latencies(trace.t, trace.truth, trace.map, known)
-                    probs.append(trace.probs[sc["steady"]])
-                    targets.append(sc["target"][sc["steady"]])
-                    new_rec.append(sc["called_new"][sc["steady"] & sc["novel"]])
-                    new_fa.append(sc["called_new"][sc["steady"] & ~sc["novel"]])
-                    cols = [list(trace.hypotheses).index(k) for k in known]
-                    for s in ("leg", "whisker"):
-                        sp = trace.sensor_probs[s][:, cols]
-                        seen, every = window_hits(sp, trace.truth, known, scored)
-                        acc[f"{s}_window"].append(seen)
-                        acc[f"{s}_window_all"].append(every)
-                        ok, pred = window_calls(sp, known, scored)
-                        called[f"{s}_window"].append(pred)
-                        truths[f"{s}_window"].append(np.asarray(trace.truth)[ok])
-        cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in acc.items()}
-        lat_arr = np.array(lat, dtype=float)
-        res = {
-            "fused_filtered_accuracy": float(cat["fused"].mean()),
-            "leg_filtered_accuracy": float(cat["leg"].mean()),
-            "whisker_filtered_accuracy": float(cat["whisker"].mean()),
-            "leg_window_accuracy": float(cat["leg_window"].mean()),
-            "whisker_window_accuracy": float(cat["whisker_window"].mean()),
-            "median_switch_latency_s": float(np.nanmedian(lat_arr)) if np.isfinite(lat_arr).any() else None,
-            "switches_missed": int(np.isnan(lat_arr).sum()),
-            "switches": int(lat_arr.size),
-            "ece": float(expected_calibration_error(np.concatenate(probs), np.concatenate(targets))),
-            "false_alarm_rate": float(np.concatenate(new_fa).mean()),
-        }
-        for s in ("leg", "whisker"):
-            res[f"{s}_window_accuracy_all"] = float(cat[f"{s}_window_all"].mean())
-            res[f"{s}_window_coverage"] = float(cat[f"{s}_window"].size / max(1, cat[f"{s}_window_all"].size))
-        for tail in ("", "_all"):
-            best = max(res[f"leg_window_accuracy{tail}"], res[f"whisker_window_accuracy{tail}"])
-            res[f"best_single_window_accuracy{tail}"] = best
-            res[f"gain_over_best_single_window{tail}"] = res["fused_filtered_accuracy"] - best
-        if is_novel:
-            res["new_terrain_recall"] = float(np.concatenate(new_rec).mean())
-        res["fused_errors_by_time_since_switch"] = errors_by_time_since_switch(
-            np.concatenate(tss), cat["fused"], np.concatenate(called_new), settle=settle)
-        res["confusion"] = {name: confusion(np.concatenate(truths[name]), np.concatenate(called[name]), known)
-                            for name in called}
-        results[name] = res
+    for name, (drop, bump, is_novel) in _conditions(dropout, bumps).items():
+        pool = _pool_condition(est, courses[is_novel], known, drop, bump, settle, rng)
+        results[name] = _condition_result(pool, known, is_novel=is_novel, settle=settle)
     results["setup"] = {"known": list(known), "novel": novel, "train_seconds": train_seconds,
                         "train_recordings": n_recordings,
                         "courses_per_condition": n_courses, "course_seconds": course_seconds,

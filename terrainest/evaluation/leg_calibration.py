@@ -14,7 +14,9 @@ on recordings from other seeds:
    deviation, minimum, maximum and the 10/25/50/75/90 % percentiles, standardised, into a
    multinomial logistic regression. Target: 60 % to 97 % test accuracy.
 
-Run ``python -m terrainest.evaluation.leg_calibration --seed 0 [--json]`` or call `run`.
+Run ``python -m terrainest.evaluation.leg_calibration --seed 0 [--quick] [--json]``,
+``terrainest evaluate --protocol leg-calibration --seed 0`` or call `run`. Results with the
+rig's defaults and run times: ``docs/protocols.md``.
 """
 
 from __future__ import annotations
@@ -81,7 +83,7 @@ def _windows(rec, window: float, step: float | None) -> tuple[np.ndarray, np.nda
 
 def run(*, seed: int = 0, duration_train: float = 120.0, duration_test: float = 60.0,
         window: float = 2.0, terrains: Sequence[str] = SEED_A_TERRAINS,
-        leg_params: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        leg_params: Mapping[str, Any] | None = None, quick: bool = False) -> dict[str, Any]:
     """Simulate, train on some seeds, test on others; return accuracies and confusion matrices.
 
     Parameters
@@ -97,6 +99,9 @@ def run(*, seed: int = 0, duration_train: float = 120.0, duration_test: float = 
         Terrain names (default: seed A's six).
     leg_params : mapping, optional
         Keyword arguments for `HexapodLeg` (default: the rig's defaults, i.e. the calibration).
+    quick : bool
+        Half the simulated time (60 s of training and 30 s of testing per terrain) instead of
+        `duration_train` and `duration_test`: the same two yardsticks on half the windows.
 
     Returns
     -------
@@ -111,6 +116,8 @@ def run(*, seed: int = 0, duration_train: float = 120.0, duration_test: float = 
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
 
+    if quick:
+        duration_train, duration_test = 60.0, 30.0
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     for name, value in (("duration_train", duration_train), ("duration_test", duration_test),
@@ -150,7 +157,8 @@ def run(*, seed: int = 0, duration_train: float = 120.0, duration_test: float = 
         "n_train": int(len(ytr)), "n_test": int(len(yte)),
         "leg_params": leg.get_params(),
         "seconds": round(time.perf_counter() - start, 2),
-        "command": f"python -m terrainest.evaluation.leg_calibration --seed {int(seed)}",
+        "command": (f"python -m terrainest.evaluation.leg_calibration --seed {int(seed)} "
+                    f"--train {duration_train:g} --test {duration_test:g} --window {window:g}"),
     }
 
 
@@ -171,10 +179,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--test", type=float, default=60.0,
                         help="s simulated per terrain for testing")
     parser.add_argument("--window", type=float, default=2.0, help="window length in s")
+    parser.add_argument("--quick", action="store_true", help="60 s of training, 30 s of test per terrain")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     args = parser.parse_args(argv)
     result = run(seed=args.seed, duration_train=args.train, duration_test=args.test,
-                 window=args.window)
+                 window=args.window, quick=args.quick)
     if args.json:
         print(json.dumps(result, indent=2))
         return 0

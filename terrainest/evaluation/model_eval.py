@@ -5,7 +5,8 @@ Every recording of every dataset is filtered by the estimator with the sensor of
 filtered accuracy after ``settle`` seconds, and the rate of windows called "new" (terrains the
 model was not trained on count as correct when called new).
 
-Rerun: ``terrainest evaluate --protocol model --model FILE --data DIR [--data DIR ...]``.
+Rerun: ``terrainest evaluate --protocol model --model FILE --data DIR [--data DIR ...]``
+(``--quick``: the first recording of every terrain only).
 """
 
 from __future__ import annotations
@@ -18,8 +19,31 @@ __all__ = ["run"]
 
 
 def run(*, model: Any, data: Sequence[Any], seed: int = 0, settle: float = 3.0,
-        progress: bool = False) -> dict[str, Any]:
-    """Evaluate a fitted estimator (or a path to a saved one) on dataset folders."""
+        quick: bool = False, progress: bool = False) -> dict[str, Any]:
+    """Evaluate a fitted estimator (or a path to a saved one) on dataset folders.
+
+    Parameters
+    ----------
+    model : TerrainEstimator or path
+        A fitted estimator, or a file from `terrainest.save_model` (``terrainest train``).
+    data : path or sequence of paths
+        Dataset folders (``terrainest dataset``); each is filtered with the sensor of its rig.
+    seed : int
+        Reported with the result (the protocol draws nothing at random).
+    settle : float
+        Seconds after the start of every recording (and after every switch) not scored.
+    quick : bool
+        Score only the first recording of every terrain in every dataset: the same
+        per-terrain figures from fewer windows.
+    progress : bool
+        Accepted for the command line; this protocol prints nothing.
+
+    Returns
+    -------
+    dict
+        ``classes``, ``sensors`` -> rig -> terrain -> ``filtered_accuracy``, ``called_new``,
+        ``known``; ``<rig>_mean_accuracy`` over the known terrains; ``seed``, ``quick``.
+    """
     import json
     from pathlib import Path
 
@@ -42,7 +66,7 @@ def run(*, model: Any, data: Sequence[Any], seed: int = 0, settle: float = 3.0,
         per: dict[str, list[np.ndarray]] = {}
         new_rate: dict[str, list[np.ndarray]] = {}
         for terrain, recs in load_dataset(folder).items():
-            for rec in recs:
+            for rec in (recs[:1] if quick else recs):
                 trace = est.run({rig: rec})
                 steady = trace.time_since_switch() >= settle
                 per.setdefault(terrain, []).append(trace.correct(known=known)[steady])
@@ -55,4 +79,6 @@ def run(*, model: Any, data: Sequence[Any], seed: int = 0, settle: float = 3.0,
         known_acc = [v["filtered_accuracy"] for t, v in res.items() if v["known"]]
         out[f"{rig}_mean_accuracy"] = float(np.mean(known_acc)) if known_acc else None
     out["seed"] = seed
+    if quick:
+        out["quick"] = True
     return out

@@ -131,7 +131,30 @@ def compare(train: list, test: list, *, window_s: float = 3.0, dropout: float = 
 def run(*, seed: int = 0, quick: bool = False, train_seconds: float | None = None,
         test_seconds: float | None = None, window_s: float = 3.0, dropout: float = 0.1,
         progress: bool = False) -> dict[str, Any]:
-    """Seed A's comparison on simulated data (training and test seeds differ)."""
+    """Seed A's comparison on simulated data (training and test seeds differ).
+
+    Parameters
+    ----------
+    seed : int
+        Training recordings use seed ``2000 + seed``, test recordings ``3000 + seed``; the
+        reservoirs and the faults are drawn from `seed`.
+    quick : bool
+        60 s of training and 30 s of test per terrain (unless given) instead of 240 s and
+        100 s: the same three techniques and experiments on fewer windows.
+    train_seconds, test_seconds : float, optional
+        Simulated seconds per terrain for training and for testing.
+    window_s : float
+        Window length in s.
+    dropout : float
+        Fraction of test samples lost in the missing-feedback experiment.
+    progress : bool
+        Progress bars while the recordings are simulated.
+
+    Returns
+    -------
+    dict
+        `compare`'s result and ``setup``.
+    """
     from terrainest.evaluation.common import check_train_seconds, training_recordings
 
     train_seconds = check_train_seconds(train_seconds) or (60.0 if quick else 240.0)

@@ -619,17 +619,43 @@ def _simulate(rig: Any, terrains: Sequence[Any], duration: float, rng: np.random
     return out
 
 
+def _speed_data(speeds: Sequence[float], rng: np.random.Generator, at_02: tuple[Recordings, Recordings],
+                train_s: float, test_s: float) -> tuple[dict[float, Any], dict[str, str]]:
+    """Training and test recordings of seed B's terrains per robot speed (m/s): `at_02` for
+    0.2 m/s, fresh simulations (two child streams of one per speed) for the others. A speed
+    whose simulation fails is left out, and its error is returned by speed."""
+    from terrainest.physics.terrain import SEED_B_TERRAINS
+    from terrainest.physics.whisker import WhiskerRig
+
+    by_speed: dict[float, Any] = {}
+    errors: dict[str, str] = {}
+    for speed, g in zip(speeds, rng.spawn(len(speeds))):
+        if abs(speed - 0.2) < 1e-12:
+            by_speed[float(speed)] = at_02
+            continue
+        r = WhiskerRig(speed=float(speed))
+        a, b = g.spawn(2)
+        try:
+            by_speed[float(speed)] = (_simulate(r, SEED_B_TERRAINS, train_s, a, 1),
+                                      _simulate(r, SEED_B_TERRAINS, test_s, b, 1))
+        except (RuntimeError, ValueError) as exc:  # a failed simulation loses one speed only
+            errors[str(float(speed))] = f"{type(exc).__name__}: {exc}"
+    return by_speed, errors
+
+
 def run(*, seed: int = 0, quick: bool = False, duration: float | None = None,
         speeds: Sequence[float] = (0.1, 0.2, 0.3, 0.4, 0.5), n_trials: int = 10,
         m_disc: float = 17.0, rule: str = "seed") -> dict[str, Any]:
     """Seed B's experiments on `terrainest.physics.whisker.WhiskerRig` data.
 
     Training and test recordings come from independent child seeds of `seed`. Seed B records
-    600 s per terrain; the default here is 300 s for training and 150 s for testing per terrain
-    (``quick``: 60 s and 45 s, three trials, speeds 0.2 and 0.4 only).
+    600 s per terrain; the default here is 300 s for training and 150 s for testing per terrain.
 
     Parameters
     ----------
+    quick : bool
+        60 s of training and 45 s of test per terrain, at most three trials, speeds 0.2 and
+        0.4 only: every experiment, on less data.
     m_disc, rule
         Operating point of the semi-supervised experiments (Fig. 8, 9, 11, 12, section IV), on
         the library's default scale (squared Mahalanobis distance, trust bound 1.25 m_disc;
@@ -662,19 +688,7 @@ def run(*, seed: int = 0, quick: bool = False, duration: float | None = None,
     strips = dataclasses.replace(TERRAINS["floor"], name="floor_strips", obstacle_spacing=0.5,
                                  obstacle_height=0.005, obstacle_width=0.02)
     disturbed = _simulate(rig, [strips], test_s, g_strip, 1)["floor_strips"]
-    by_speed: dict[float, Any] = {}
-    speed_errors: dict[str, str] = {}
-    for speed, g in zip(speeds, g_speed.spawn(len(speeds))):
-        if abs(speed - 0.2) < 1e-12:
-            by_speed[float(speed)] = (train, test)
-            continue
-        r = WhiskerRig(speed=float(speed))
-        a, b = g.spawn(2)
-        try:
-            by_speed[float(speed)] = (_simulate(r, SEED_B_TERRAINS, train_s, a, 1),
-                                      _simulate(r, SEED_B_TERRAINS, test_s, b, 1))
-        except (RuntimeError, ValueError) as exc:  # a failed simulation loses one speed only
-            speed_errors[str(float(speed))] = f"{type(exc).__name__}: {exc}"
+    by_speed, speed_errors = _speed_data(speeds, g_speed, (train, test), train_s, test_s)
     op = {"m_disc": float(m_disc), "rule": rule}
     cal = {"m_disc": m_disc_for_acceptance(0.99, 12), "rule": "distance"}
     return {

@@ -17,20 +17,9 @@ The variability that makes the problem non-trivial is physical, from the rig: ra
 (roughness, cobble and joint jitter), terrain heterogeneity patches, speed jitter, sensor noise
 and ADC quantisation. The rig's defaults are the calibrated values.
 
-Run: ``python -m terrainest.evaluation.whisker_calibration --seed 0 [--json]``.
-
-Result with the rig's defaults (600 s per terrain in ten drives, 2400 windows per seed):
-
-========  =====================  ======================
-seed      random 70/30 splits    train s, test s + 1
-========  =====================  ======================
-0         88.2 % +- 1.1          87.4 %
-2         87.5 % +- 0.7          87.1 %
-========  =====================  ======================
-
-Main confusions (seed 0, random splits, % of the true class): floor -> carpet 17, carpet ->
-floor 15, grass -> sand 10, sand -> grass 10, brick -> carpet 3; cobblestone 98 % correct.
-About two minutes of wall time on one core.
+Run: ``python -m terrainest.evaluation.whisker_calibration --seed 0 [--quick] [--json]`` or
+``terrainest evaluate --protocol whisker-calibration --seed 0``. The results with the rig's
+defaults (scores, main confusions, run time) are in ``docs/protocols.md``.
 """
 
 from __future__ import annotations
@@ -100,6 +89,54 @@ def _confusion(y_true, y_pred, classes) -> np.ndarray:
     return cm / np.maximum(cm.sum(axis=1, keepdims=True), 1.0)
 
 
+def _check_run_args(seed: Any, seconds: Any, runs: Any, splits: Any) -> float:
+    """`seconds` as a float; a clear error for a bad seed, count of drives or splits, or drives
+    shorter than three windows."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    if not (isinstance(runs, int) and runs >= 1):
+        raise ValueError(f"runs must be a positive integer, got {runs!r}")
+    if not (isinstance(splits, int) and splits >= 1):
+        raise ValueError(f"splits must be a positive integer, got {splits!r}")
+    seconds = float(seconds)
+    if not (np.isfinite(seconds) and seconds / runs >= 3 * WINDOW / 100.0):
+        raise ValueError(f"seconds must give every drive at least {3 * WINDOW / 100.0} s, got {seconds}")
+    return seconds
+
+
+def _two_seeds(rig: WhiskerRig, terrains: Sequence[str], seconds: float, runs: int, seed: int,
+               progress: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Features and labels of every window of seed `seed` and of seed ``seed + 1``."""
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=2 * len(terrains) * runs, desc="whisker drives", unit="drive")
+    try:
+        Xa, ya = _dataset(rig, terrains, seconds, runs, as_generator(int(seed)), bar)
+        Xb, yb = _dataset(rig, terrains, seconds, runs, as_generator(int(seed) + 1), bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    return Xa, ya, Xb, yb
+
+
+def _random_splits(X: np.ndarray, y: np.ndarray, classes: list[str], splits: int,
+                   seed: int) -> tuple[list[float], list[np.ndarray]]:
+    """Accuracy and row-normalised confusion matrix of the pipeline on each of `splits`
+    stratified 70/30 splits of the windows (splits seeded by `seed`)."""
+    from sklearn.model_selection import StratifiedShuffleSplit
+
+    accs, cms = [], []
+    splitter = StratifiedShuffleSplit(n_splits=splits, test_size=0.3, random_state=int(seed))
+    for train, test in splitter.split(X, y):
+        model = _pipeline().fit(X[train], y[train])
+        pred = model.predict(X[test])
+        accs.append(float(np.mean(pred == y[test])))
+        cms.append(_confusion(y[test], pred, classes))
+    return accs, cms
+
+
 def run(*, seed: int = 0, seconds: float = 600.0, runs: int = 10, speed: float = 0.2,
         splits: int = 10, terrains: Sequence[str] = SEED_B_TERRAINS,
         rig_kwargs: dict[str, Any] | None = None, quick: bool = False,
@@ -123,7 +160,8 @@ def run(*, seed: int = 0, seconds: float = 600.0, runs: int = 10, speed: float =
     rig_kwargs : dict, optional
         Extra `WhiskerRig` parameters.
     quick : bool
-        Short run (120 s per terrain in 4 drives) instead of `seconds` and `runs`.
+        Short run (120 s per terrain in 4 drives) instead of `seconds` and `runs`: the same
+        scores and confusions from a fifth of the windows, so with a wider spread.
     progress : bool
         Show a progress bar over the drives (tqdm, on stderr).
 
@@ -135,43 +173,16 @@ def run(*, seed: int = 0, seconds: float = 600.0, runs: int = 10, speed: float =
         ``confusion_across_seed``, ``n_windows``, ``wall_time_s``, ``real_time_factor``,
         ``command``.
     """
-    from sklearn.model_selection import StratifiedShuffleSplit
-
     if quick:
         seconds, runs = 120.0, 4
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    if not (isinstance(runs, int) and runs >= 1):
-        raise ValueError(f"runs must be a positive integer, got {runs!r}")
-    if not (isinstance(splits, int) and splits >= 1):
-        raise ValueError(f"splits must be a positive integer, got {splits!r}")
-    seconds = float(seconds)
-    if not (np.isfinite(seconds) and seconds / runs >= 3 * WINDOW / 100.0):
-        raise ValueError(f"seconds must give every drive at least {3 * WINDOW / 100.0} s, got {seconds}")
+    seconds = _check_run_args(seed, seconds, runs, splits)
     rig = WhiskerRig(speed=speed, **(rig_kwargs or {}))
     t0 = time.perf_counter()
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=2 * len(terrains) * runs, desc="whisker drives", unit="drive")
-    try:
-        Xa, ya = _dataset(rig, terrains, seconds, runs, as_generator(int(seed)), bar)
-        Xb, yb = _dataset(rig, terrains, seconds, runs, as_generator(int(seed) + 1), bar)
-    finally:
-        if bar is not None:
-            bar.close()
+    Xa, ya, Xb, yb = _two_seeds(rig, terrains, seconds, runs, seed, progress)
     sim_wall = time.perf_counter() - t0
     classes = list(terrains)
-    accs, cms = [], []
-    splitter = StratifiedShuffleSplit(n_splits=splits, test_size=0.3, random_state=int(seed))
-    for train, test in splitter.split(Xa, ya):
-        model = _pipeline().fit(Xa[train], ya[train])
-        pred = model.predict(Xa[test])
-        accs.append(float(np.mean(pred == ya[test])))
-        cms.append(_confusion(ya[test], pred, classes))
-    model = _pipeline().fit(Xa, ya)
-    pred_b = model.predict(Xb)
+    accs, cms = _random_splits(Xa, ya, classes, splits, seed)
+    pred_b = _pipeline().fit(Xa, ya).predict(Xb)
     wall = time.perf_counter() - t0
     return {
         "classes": classes,

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["check_panel", "check_labels", "MAX_MAGNITUDE"]
+__all__ = ["check_panel", "check_labels", "check_finite_params", "MAX_MAGNITUDE"]
 
 #: Largest signal magnitude the models accept: its square (in covariances and power spectra)
 #: must stay far from the float range (about 1.8e308).
@@ -87,3 +87,12 @@ def check_labels(y: Any, n: int, *, name: str = "y") -> np.ndarray:
     if np.any(y == "new"):
         raise ValueError(f"{name} uses the reserved label 'new' (the new-terrain hypothesis)")
     return y
+
+
+def check_finite_params(estimator: Any, names: Sequence[str]) -> None:
+    """ValueError naming the first of the parameters `names` of `estimator` that is not a
+    finite real number (a bool is not a number here)."""
+    for name in names:
+        v = getattr(estimator, name)
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
+            raise ValueError(f"{name} must be a finite number, got {v!r}")

@@ -23,6 +23,15 @@ measurement model terrainest ships conforms: `EchoStateClassifier`, `EigenFeatur
 `StdDevClassifier`, `MetrologyClassifier`, `ForwardModelDetector`, `NoveltyDetector` and
 `SpectralFeatureClassifier`. (`terrainest.measurement.SensorModel` is the estimator's adapter
 on top of one of them and has an interface of its own.)
+
+`SemiSupervisedTerrainClassifier` is not a measurement model: it is the online pipeline of
+seed B (classify, detect new terrains, buffer, create and auto-label classes, retrain). Its
+``classes_`` end with ``"new"`` and grow with the classes it creates while it streams (created
+classes follow the known ones, not sorted), and its ``predict_proba`` takes the readout's
+probabilities for some windows and a density posterior for others, so no per-class table of
+likelihoods in ``classes_`` order describes it. For a filter, use `NoveltyDetector`, the
+measurement model of the same eigen-features, readout and class Gaussians (``log_likelihoods``
+over the known classes, ``hypothesis_log_likelihoods`` with a "new" column).
 """
 
 from __future__ import annotations

@@ -163,6 +163,12 @@ def eigen_features(window: Any, *, ddof: int = 1, nan_policy: str = "omit",
     return F[0] if single else F
 
 
+def model_features(X: np.ndarray, ddof: int, log_eigenvalues: bool) -> np.ndarray:
+    """The features the eigen-feature models compute from a validated panel: `eigen_features`
+    with ``log(lambda + EIGENVALUE_FLOOR)`` eigenvalue columns when `log_eigenvalues`."""
+    return _panel_features(X, ddof, EIGENVALUE_FLOOR if log_eigenvalues else None)
+
+
 def _panel_features(X: np.ndarray, ddof: int = 1, log_floor: float | None = None) -> np.ndarray:
     """`eigen_features` of a validated float panel (n_windows, c, length); NaN allowed.
 
@@ -282,9 +288,6 @@ class EigenFeatureClassifier(ClassifierMixin, BaseEstimator):
         self.log_eigenvalues = log_eigenvalues
         self.random_state = random_state
 
-    def _log_floor(self) -> float | None:
-        return EIGENVALUE_FLOOR if self.log_eigenvalues else None
-
     # -- fitting ------------------------------------------------------------------------------
     def fit(self, X: Any, y: Any) -> "EigenFeatureClassifier":
         """Fit on labelled windows.
@@ -299,7 +302,7 @@ class EigenFeatureClassifier(ClassifierMixin, BaseEstimator):
         """
         X = check_panel(X, allow_nan=True)
         y = check_labels(y, X.shape[0])
-        F = _panel_features(X, self.ddof, self._log_floor())
+        F = model_features(X, self.ddof, self.log_eigenvalues)
         bad = np.flatnonzero(~np.isfinite(F).all(axis=1))
         if bad.size:
             raise ValueError(
@@ -360,7 +363,7 @@ class EigenFeatureClassifier(ClassifierMixin, BaseEstimator):
         without two complete time steps."""
         self._check_fitted()
         X = check_panel(X, n_channels=self.n_channels_, allow_nan=True)
-        return _panel_features(X, self.ddof, self._log_floor())
+        return model_features(X, self.ddof, self.log_eigenvalues)
 
     def _proba_features(self, F: np.ndarray) -> np.ndarray:
         return self._proba_standardised((F - self.feature_mean_) / self.feature_scale_)
@@ -405,43 +408,3 @@ class EigenFeatureClassifier(ClassifierMixin, BaseEstimator):
         out = self.classes_[np.argmax(np.nan_to_num(P, nan=-1.0), axis=1)].astype(object)
         out[~np.isfinite(P).all(axis=1)] = ""
         return out.astype(str)
-
-    # -- state --------------------------------------------------------------------------------
-    def get_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Learned state as (arrays, JSON-ready dict); inverse `from_state`. No pickle."""
-        self._check_fitted()
-        arrays = {"coef": self.coef_, "intercept": self.intercept_,
-                  "feature_mean": self.feature_mean_, "feature_scale": self.feature_scale_,
-                  "class_prior": self.class_prior_}
-        meta = {"params": _plain_params(self.get_params()), "classes": self.classes_.tolist(),
-                "n_channels": int(self.n_channels_), "n_features": int(self.n_features_)}
-        return {k: np.array(v, copy=True) for k, v in arrays.items()}, meta
-
-    @classmethod
-    def from_state(cls, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> "EigenFeatureClassifier":
-        """Rebuild a fitted classifier from `get_state` output."""
-        obj = cls(**meta["params"])
-        obj.coef_ = np.array(arrays["coef"], dtype=float)
-        obj.intercept_ = np.array(arrays["intercept"], dtype=float)
-        obj.feature_mean_ = np.array(arrays["feature_mean"], dtype=float)
-        obj.feature_scale_ = np.array(arrays["feature_scale"], dtype=float)
-        obj.class_prior_ = np.array(arrays["class_prior"], dtype=float)
-        obj.classes_ = np.array(meta["classes"], dtype=str)
-        obj.n_channels_ = int(meta["n_channels"])
-        obj.n_features_ = int(meta["n_features"])
-        return obj
-
-
-def _plain_params(params: dict[str, Any]) -> dict[str, Any]:
-    """Parameters as JSON values; a Generator random_state cannot be stored and becomes None."""
-    out = {}
-    for k, v in params.items():
-        if isinstance(v, np.random.Generator):
-            v = None
-        elif isinstance(v, np.generic):
-            v = v.item()
-        elif isinstance(v, tuple):
-            v = list(v)
-        out[k] = v
-    return out
-

@@ -26,8 +26,8 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
 from terrainest._rng import as_generator
-from terrainest.models._validation import check_labels, check_panel
-from terrainest.models.reservoir import ReservoirParams, make_reservoir, run_reservoir
+from terrainest.models._validation import check_finite_params, check_labels, check_panel
+from terrainest.models.reservoir import ReservoirModelMixin, ReservoirParams, run_reservoir
 from terrainest.models.rls import RLS
 
 __all__ = ["EchoStateClassifier", "fill_missing", "lowpass_filter", "reservoir_features", "UNKNOWN"]
@@ -92,7 +92,7 @@ def _stale(missing: np.ndarray, recovery: int) -> np.ndarray:
     return (c - before) > 0
 
 
-class EchoStateClassifier(ClassifierMixin, BaseEstimator):
+class EchoStateClassifier(ReservoirModelMixin, ClassifierMixin, BaseEstimator):
     """Seed A's reservoir-computing terrain classifier (eqs. 1-6, Table 1 defaults).
 
     Each window runs the reservoir (eq. 1) from a zero state over its samples; the linear output
@@ -214,23 +214,14 @@ class EchoStateClassifier(ClassifierMixin, BaseEstimator):
         self.shuffle = shuffle
         self.random_state = random_state
 
-    def _restore(self) -> None:
-        """Rebuild the reservoir parameters from the saved weights (after `load_model`)."""
-        if hasattr(self, "input_weights_"):
-            self._params = ReservoirParams(self.input_weights_, self.reservoir_weights_,
-                                           float(self.bias), float(self.leak_rate))
-
     # ------------------------------------------------------------------ checks
     def _check_params(self) -> None:
         if self.readout not in _READOUTS:
             raise ValueError(f"readout must be one of {_READOUTS}, got {self.readout!r}")
         if self.solver not in _SOLVERS:
             raise ValueError(f"solver must be one of {_SOLVERS}, got {self.solver!r}")
-        for name in ("spectral_radius", "leak_rate", "bias", "input_sparsity", "internal_sparsity",
-                     "input_scaling", "forgetting", "beta", "warmup"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
-                raise ValueError(f"{name} must be a finite number, got {v!r}")
+        check_finite_params(self, ("spectral_radius", "leak_rate", "bias", "input_sparsity",
+                                   "internal_sparsity", "input_scaling", "forgetting", "beta", "warmup"))
         if not 0.0 < self.forgetting <= 1.0:
             raise ValueError(f"forgetting must be in (0, 1], got {self.forgetting!r}")
         if not self.beta > 0:
@@ -267,15 +258,7 @@ class EchoStateClassifier(ClassifierMixin, BaseEstimator):
         self.classes_ = classes
         rng_res, self._rng_order = as_generator(self.random_state).spawn(2)
         n_channels = X.shape[1]
-        params = make_reservoir(
-            self.n_reservoir, n_channels, spectral_radius=float(self.spectral_radius),
-            input_sparsity=float(self.input_sparsity), internal_sparsity=float(self.internal_sparsity),
-            input_scaling=float(self.input_scaling), bias=float(self.bias), leak_rate=float(self.leak_rate),
-            random_state=rng_res,
-        )
-        self._params = params
-        self.input_weights_ = params.input_weights
-        self.reservoir_weights_ = params.reservoir_weights
+        self._build_reservoir(n_channels, rng_res)
         self.n_features_in_ = n_channels
         mean = np.nanmean(X, axis=(0, 2))
         scale = np.nanstd(X, axis=(0, 2))

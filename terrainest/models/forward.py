@@ -25,15 +25,15 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
 from terrainest._rng import as_generator
-from terrainest.models._validation import check_labels, check_panel
+from terrainest.models._validation import check_finite_params, check_labels, check_panel
 from terrainest.models.esn import UNKNOWN, fill_missing, reservoir_features
-from terrainest.models.reservoir import ReservoirParams, make_reservoir
+from terrainest.models.reservoir import ReservoirModelMixin
 from terrainest.models.rls import RLS
 
 __all__ = ["ForwardModelDetector"]
 
 
-class ForwardModelDetector(ClassifierMixin, BaseEstimator):
+class ForwardModelDetector(ReservoirModelMixin, ClassifierMixin, BaseEstimator):
     """Per-terrain reservoir forward models (CTr motor command -> expected foot force).
 
     Parameters
@@ -97,12 +97,6 @@ class ForwardModelDetector(ClassifierMixin, BaseEstimator):
         self.novelty_quantile = novelty_quantile
         self.random_state = random_state
 
-    def _restore(self) -> None:
-        """Rebuild the reservoir parameters from the saved weights (after `load_model`)."""
-        if hasattr(self, "input_weights_"):
-            self._params = ReservoirParams(self.input_weights_, self.reservoir_weights_,
-                                           float(self.bias), float(self.leak_rate))
-
     def _check_channels(self, n_channels: int) -> None:
         for name in ("input_channel", "target_channel"):
             ch = getattr(self, name)
@@ -121,10 +115,7 @@ class ForwardModelDetector(ClassifierMixin, BaseEstimator):
         X = check_panel(X, allow_nan=True)
         y = check_labels(y, X.shape[0])
         self._check_channels(X.shape[1])
-        for name in ("forgetting", "beta", "warmup", "novelty_quantile"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
-                raise ValueError(f"{name} must be a finite number, got {v!r}")
+        check_finite_params(self, ("forgetting", "beta", "warmup", "novelty_quantile"))
         if not 0.0 < self.forgetting <= 1.0:
             raise ValueError(f"forgetting must be in (0, 1], got {self.forgetting!r}")
         if not 0.0 <= self.warmup < 1.0:
@@ -142,15 +133,7 @@ class ForwardModelDetector(ClassifierMixin, BaseEstimator):
         self.classes_ = np.unique(y)
         if self.classes_.size < 1:
             raise ValueError("y needs at least one terrain")
-        params = make_reservoir(
-            self.n_reservoir, 1, spectral_radius=float(self.spectral_radius),
-            input_sparsity=float(self.input_sparsity), internal_sparsity=float(self.internal_sparsity),
-            input_scaling=float(self.input_scaling), bias=float(self.bias), leak_rate=float(self.leak_rate),
-            random_state=as_generator(self.random_state),
-        )
-        self._params = params
-        self.input_weights_ = params.input_weights
-        self.reservoir_weights_ = params.reservoir_weights
+        self._build_reservoir(1, as_generator(self.random_state))
         self.n_features_in_ = X.shape[1]
         self.input_mean_, self.target_mean_ = float(np.nanmean(u)), float(np.nanmean(f))
         su, sf = float(np.nanstd(u)), float(np.nanstd(f))

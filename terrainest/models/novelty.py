@@ -61,12 +61,7 @@ from sklearn.covariance import ledoit_wolf
 from sklearn.exceptions import NotFittedError
 
 from terrainest.models._validation import check_labels, check_panel
-from terrainest.models.eigen import (
-    EIGENVALUE_FLOOR,
-    EigenFeatureClassifier,
-    _panel_features,
-    _plain_params,
-)
+from terrainest.models.eigen import EigenFeatureClassifier, model_features
 
 __all__ = [
     "ClassGaussians",
@@ -473,9 +468,6 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
         self.rule = rule
         self.random_state = random_state
 
-    def _log_floor(self) -> float | None:
-        return EIGENVALUE_FLOOR if self.log_eigenvalues else None
-
     def fit(self, X: Any, y: Any) -> "NoveltyDetector":
         """Fit the readout and the class Gaussians on labelled windows of known terrains.
 
@@ -492,7 +484,7 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
         trust_bound(m_disc, self.m_trust)
         X = check_panel(X, allow_nan=True)
         y = check_labels(y, X.shape[0])
-        F = _panel_features(X, self.ddof, self._log_floor())
+        F = model_features(X, self.ddof, self.log_eigenvalues)
         bad = np.flatnonzero(~np.isfinite(F).all(axis=1))
         if bad.size:
             raise ValueError(f"X window {int(bad[0])} has too few complete samples; drop it before fit")
@@ -531,7 +523,7 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
         """Eigen-features of X, shape (n_windows, n_features); NaN rows for unusable windows."""
         self._check_fitted()
         X = check_panel(X, n_channels=self.n_channels_, allow_nan=True)
-        return _panel_features(X, self.ddof, self._log_floor())
+        return model_features(X, self.ddof, self.log_eigenvalues)
 
     def _standardise(self, F: np.ndarray) -> np.ndarray:
         return (F - self.readout_.feature_mean_) / self.readout_.feature_scale_
@@ -636,42 +628,6 @@ class NoveltyDetector(OutlierMixin, BaseEstimator):
         """Names of the `hypothesis_log_likelihoods` columns: `classes_` then ``"new"``."""
         self._check_fitted()
         return tuple(self.classes_.tolist()) + ("new",)
-
-    # -- state --------------------------------------------------------------------------------
-    def get_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Learned state as (arrays, JSON-ready dict); inverse `from_state`. No pickle."""
-        self._check_fitted()
-        r_arrays, r_meta = self.readout_.get_state()
-        arrays = {f"readout_{k}": v for k, v in r_arrays.items()}
-        arrays.update(means=self.gaussians_.means.copy(),
-                      covariances=self.gaussians_.covariances.copy())
-        return arrays, {"params": _plain_params(self.get_params()), "readout": r_meta}
-
-    @classmethod
-    def from_state(cls, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> "NoveltyDetector":
-        """Rebuild a fitted detector from `get_state` output."""
-        obj = cls(**meta["params"])
-        r_arrays = {k[len("readout_"):]: v for k, v in arrays.items() if k.startswith("readout_")}
-        obj.readout_ = EigenFeatureClassifier.from_state(r_arrays, meta["readout"])
-        obj.classes_ = obj.readout_.classes_
-        obj.n_channels_ = obj.readout_.n_channels_
-        obj.gaussians_ = gaussians_from_covariances(arrays["means"], arrays["covariances"])
-        obj._set_levels()
-        return obj
-
-
-def _legacy_params(params: dict[str, Any]) -> dict[str, Any]:
-    """Parameters of a stored state; states written before `distance` existed keep their meaning.
-
-    Those compared ``min_k d_k`` with ``m_disc`` and trusted every confident readout, so they
-    load as ``distance="mahalanobis"``, ``m_trust=inf``. No longer used here; kept only while
-    `terrainest.models.semisupervised` imports it (to be removed with that import).
-    """
-    params = dict(params)
-    if "distance" not in params:
-        params["distance"] = "mahalanobis"
-        params.setdefault("m_trust", float("inf"))
-    return params
 
 
 def gaussians_from_covariances(means: np.ndarray, covariances: np.ndarray, *,

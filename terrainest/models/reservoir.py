@@ -230,6 +230,39 @@ class Reservoir:
         self.state = np.zeros_like(self.state)
 
 
+class ReservoirModelMixin:
+    """The reservoir of a measurement model, built from the model's own hyperparameters.
+
+    For scikit-learn estimators with the parameters ``n_reservoir, spectral_radius,
+    input_sparsity, internal_sparsity, input_scaling, bias, leak_rate`` (those of
+    `make_reservoir`): `_build_reservoir` draws the reservoir in ``fit`` and `_restore` rebuilds
+    it from the saved weights after `terrainest.load_model`.
+    """
+
+    def _build_reservoir(self, n_inputs: int, random_state) -> ReservoirParams:
+        """Draw the reservoir for `n_inputs` input channels and store it.
+
+        Sets ``input_weights_`` (n_reservoir, n_inputs), ``reservoir_weights_``
+        (n_reservoir, n_reservoir) and the `ReservoirParams` the model runs on.
+        """
+        params = make_reservoir(
+            self.n_reservoir, n_inputs, spectral_radius=float(self.spectral_radius),
+            input_sparsity=float(self.input_sparsity), internal_sparsity=float(self.internal_sparsity),
+            input_scaling=float(self.input_scaling), bias=float(self.bias), leak_rate=float(self.leak_rate),
+            random_state=random_state,
+        )
+        self._params = params
+        self.input_weights_ = params.input_weights
+        self.reservoir_weights_ = params.reservoir_weights
+        return params
+
+    def _restore(self) -> None:
+        """Rebuild the reservoir parameters from the saved weights (after `load_model`)."""
+        if hasattr(self, "input_weights_"):
+            self._params = ReservoirParams(self.input_weights_, self.reservoir_weights_,
+                                           float(self.bias), float(self.leak_rate))
+
+
 def _positive_int(value, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ValueError(f"{name} must be a positive integer, got {value!r}")

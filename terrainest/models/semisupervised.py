@@ -38,8 +38,9 @@ Workflow per unlabelled window (segment), in stream order (seed B Fig. 7):
    the readout is retrained with every class at N windows.
 
 Everything the model knows (databases, buffer, pending window, counters, created classes and
-the fitted arrays) is returned by `get_state` as plain arrays plus JSON, and `from_state`
-rebuilds a model that predicts identically and continues the stream where it stopped.
+the fitted arrays) is in its model file (`terrainest.persistence.save_model`, schema
+``SemiSupervisedTerrainClassifier._SAVED``); `terrainest.persistence.load_model` gives a model
+that predicts identically and continues the stream where it stopped.
 """
 
 from __future__ import annotations
@@ -53,19 +54,13 @@ from sklearn.exceptions import NotFittedError
 from terrainest._rng import as_generator
 from terrainest.catalogue import PROPERTY_NAMES, as_catalogue, plain_catalogue
 from terrainest.models._validation import check_labels, check_panel
-from terrainest.models.eigen import (
-    EIGENVALUE_FLOOR,
-    EigenFeatureClassifier,
-    _panel_features,
-    _plain_params,
-)
+from terrainest.models.eigen import EigenFeatureClassifier, model_features
 from terrainest.models.novelty import (
     _as_number,
     _check_disc,
     _check_reg,
     _check_rule,
     _check_distance,
-    _legacy_params,
     class_gaussians,
     disc_radius,
     novelty_score,
@@ -79,10 +74,6 @@ from terrainest.models.novelty import (
 from terrainest.models.properties import nearest_two, property_weights
 
 __all__ = ["SemiSupervisedTerrainClassifier"]
-
-STATE_FORMAT = "terrainest.semisupervised"
-STATE_VERSION = 1
-
 
 def _positive_int(value: Any, name: str) -> int:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 1:
@@ -161,7 +152,39 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
         Each class's database of features, oldest first.
     counts_ : dict of str -> int
         Windows added to each class since the last retraining.
+    pending_buffered_ : bool
+        Whether `pending_` is already in `buffer_`.
+    n_channels_, n_features_ : int
+        Channels of the windows and eigen-features per window (``c*c + c``).
+    feature_mean_, feature_scale_ : ndarray, shape (n_features_,)
+        Standardisation of the features for the Gaussians and distances (fixed at `fit`).
+    pooled_precision_ : ndarray, shape (n_features_, n_features_)
+        Inverse of the mean covariance of the readout classes (standardised units), for the
+        agreement of consecutive new windows.
+    new_log_level_ : float
+        Log density of the flat "new" hypothesis in standardised units (`new_log_level`).
+    m_trust_ : float
+        Resolved trust bound (`trust_bound`), units of `distance`.
+
+    Notes
+    -----
+    Model files (`terrainest.persistence.save_model`) hold the parameters and the fitted
+    state listed in ``_SAVED``; `pooled_precision_`, `new_log_level_` and `m_trust_` are
+    derived and rebuilt on load (`_restore`). The `catalogue` parameter is not stored as
+    given (it may be Recordings, which a model file cannot hold): a loaded model's
+    `catalogue` is its checked `catalogue_` as a plain mapping, class -> {property: float}
+    (`terrainest.catalogue.plain_catalogue`), which `fit` reads as the same catalogue; an
+    unfitted model is loaded with ``catalogue=None``.
     """
+
+    _SAVED = ("m_disc", "p_disc", "distance", "m_trust", "buffer_size", "retrain_every",
+              "n_per_class", "agree_distance", "update_known", "new_prefix", "shrinkage",
+              "ridge", "C", "ddof", "log_eigenvalues", "rule", "random_state",
+              # fitted state; `catalogue` is rebuilt from `catalogue_` (see Notes)
+              "n_channels_", "n_features_", "feature_mean_", "feature_scale_", "db_",
+              "catalogue_", "readout_classes_", "known_classes_", "counts_", "buffer_",
+              "pending_", "pending_buffered_", "properties_", "events_", "n_retrains_",
+              "n_created_", "n_seen_", "readout_", "gaussians_")
 
     def __init__(self, *, m_disc: float = 17.0, p_disc: float = 0.7, buffer_size: int = 30,
                  retrain_every: int = 20, n_per_class: int = 200, agree_distance: float | None = None,
@@ -188,9 +211,6 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
         self.log_eigenvalues = log_eigenvalues
         self.rule = rule
         self.random_state = random_state
-
-    def _log_floor(self) -> float | None:
-        return EIGENVALUE_FLOOR if self.log_eigenvalues else None
 
     # -- validation ---------------------------------------------------------------------------
     def _check_params(self) -> None:
@@ -220,7 +240,7 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
 
     def _features(self, X: Any) -> np.ndarray:
         X = check_panel(X, n_channels=getattr(self, "n_channels_", None), allow_nan=True)
-        return _panel_features(X, self.ddof, self._log_floor())
+        return model_features(X, self.ddof, self.log_eigenvalues)
 
     # -- fitting ------------------------------------------------------------------------------
     def fit(self, X: Any, y: Any) -> "SemiSupervisedTerrainClassifier":
@@ -238,7 +258,7 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
         catalogue = as_catalogue(self.catalogue)
         X = check_panel(X, allow_nan=True)
         y = check_labels(y, X.shape[0])
-        F = _panel_features(X, self.ddof, self._log_floor())
+        F = model_features(X, self.ddof, self.log_eigenvalues)
         bad = np.flatnonzero(~np.isfinite(F).all(axis=1))
         if bad.size:
             raise ValueError(f"X window {int(bad[0])} has too few complete samples; drop it before fit")
@@ -299,6 +319,13 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
         self.pooled_precision_ = np.linalg.inv(pooled)
         self.new_log_level_ = new_log_level(self.gaussians_, disc_radius(self.m_disc, self.distance))
         self.m_trust_ = trust_bound(float(self.m_disc), self.m_trust)
+
+    def _restore(self) -> None:
+        """After `terrainest.persistence.load_model`: the `catalogue` parameter from
+        `catalogue_` and, for a fitted model, the derived quantities (`_refresh`)."""
+        self.catalogue = plain_catalogue(vars(self).get("catalogue_"))
+        if hasattr(self, "gaussians_"):
+            self._refresh()
 
     def _scale(self, F: np.ndarray) -> np.ndarray:
         return (F - self.feature_mean_) / self.feature_scale_
@@ -491,67 +518,3 @@ class SemiSupervisedTerrainClassifier(ClassifierMixin, BaseEstimator):
             return None
         out = {p: float(x1 * e1[p] + x2 * e2[p]) for p in PROPERTY_NAMES if p in e1 and p in e2}
         return out or None
-
-    # -- state --------------------------------------------------------------------------------
-    def get_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Full state as (dict of ndarrays, JSON-ready dict); inverse `from_state`. No pickle.
-
-        Arrays: ``db_<i>`` (database of ``known_classes[i]``), ``buffer``, ``pending``,
-        ``feature_mean``, ``feature_scale``, ``means``, ``covariances`` and the readout's
-        ``readout_*``. JSON: parameters, class lists, counters, created-class properties, events.
-        """
-        self._check_fitted()
-        r_arrays, r_meta = self.readout_.get_state()
-        arrays = {f"readout_{k}": v for k, v in r_arrays.items()}
-        for i, c in enumerate(self.known_classes_):
-            arrays[f"db_{i}"] = self.db_[c].copy()
-        arrays.update(buffer=self.buffer_.copy(), pending=self.pending_.copy(),
-                      feature_mean=self.feature_mean_.copy(), feature_scale=self.feature_scale_.copy(),
-                      means=self.gaussians_.means.copy(), covariances=self.gaussians_.covariances.copy())
-        params = _plain_params(self.get_params())
-        params["catalogue"] = plain_catalogue(self.catalogue_)
-        meta = {
-            "format": STATE_FORMAT, "version": STATE_VERSION,
-            "params": params, "readout": r_meta,
-            "known_classes": self.known_classes_.tolist(),
-            "readout_classes": self.readout_classes_.tolist(),
-            "counts": {c: int(v) for c, v in self.counts_.items()},
-            "pending_buffered": bool(self.pending_buffered_),
-            "properties": self.properties_, "events": list(self.events_),
-            "n_retrains": int(self.n_retrains_), "n_created": int(self.n_created_),
-            "n_seen": int(self.n_seen_), "n_channels": int(self.n_channels_),
-            "n_features": int(self.n_features_),
-        }
-        return arrays, meta
-
-    @classmethod
-    def from_state(cls, arrays: dict[str, np.ndarray],
-                   meta: dict[str, Any]) -> "SemiSupervisedTerrainClassifier":
-        """Rebuild a model from `get_state` output (predicts identically, continues the stream)."""
-        if meta.get("format") != STATE_FORMAT or meta.get("version") != STATE_VERSION:
-            raise ValueError(
-                f"meta is not a {STATE_FORMAT} state (format {meta.get('format')!r}, version "
-                f"{meta.get('version')!r}; expected version {STATE_VERSION})")
-        obj = cls(**_legacy_params(meta["params"]))
-        obj.catalogue_ = as_catalogue(obj.catalogue)
-        r_arrays = {k[len("readout_"):]: v for k, v in arrays.items() if k.startswith("readout_")}
-        obj.readout_ = EigenFeatureClassifier.from_state(r_arrays, meta["readout"])
-        obj.known_classes_ = np.array(meta["known_classes"], dtype=str)
-        obj.readout_classes_ = np.array(meta["readout_classes"], dtype=str)
-        obj.db_ = {c: np.array(arrays[f"db_{i}"], dtype=float) for i, c in enumerate(obj.known_classes_)}
-        obj.counts_ = {c: int(v) for c, v in meta["counts"].items()}
-        obj.n_features_ = int(meta["n_features"])
-        obj.buffer_ = np.array(arrays["buffer"], dtype=float).reshape(-1, obj.n_features_)
-        obj.pending_ = np.array(arrays["pending"], dtype=float).reshape(-1, obj.n_features_)
-        obj.pending_buffered_ = bool(meta["pending_buffered"])
-        obj.feature_mean_ = np.array(arrays["feature_mean"], dtype=float)
-        obj.feature_scale_ = np.array(arrays["feature_scale"], dtype=float)
-        obj.gaussians_ = gaussians_from_covariances(arrays["means"], arrays["covariances"])
-        obj.properties_ = dict(meta["properties"])
-        obj.events_ = list(meta["events"])
-        obj.n_retrains_ = int(meta["n_retrains"])
-        obj.n_created_ = int(meta["n_created"])
-        obj.n_seen_ = int(meta["n_seen"])
-        obj.n_channels_ = int(meta["n_channels"])
-        obj._refresh()
-        return obj

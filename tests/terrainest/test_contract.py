@@ -64,14 +64,6 @@ def test_every_shipped_model_keeps_the_contract(name):
     assert not hasattr(model, "classes_")  # a clone was fitted
 
 
-@pytest.mark.xfail("log_likelihoods" not in vars(terrainest.SemiSupervisedTerrainClassifier),
-                   raises=AssertionError,
-                   reason="SemiSupervisedTerrainClassifier has no log_likelihoods yet")
-def test_semisupervised_model_keeps_the_contract():
-    X, y = panel(3)
-    check_measurement_model(terrainest.SemiSupervisedTerrainClassifier(random_state=0), X, y)
-
-
 def test_log_likelihoods_are_natural_logs_consistent_with_the_posteriors():
     """For the models whose posterior is Bayes' rule on their likelihoods, softmax(ll + log
     prior) is predict_proba: the likelihoods are natural logs in classes_ order."""

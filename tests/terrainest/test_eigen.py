@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -13,6 +11,7 @@ from terrainest.models.eigen import (
     eigen_features,
     n_eigen_features,
 )
+from terrainest.persistence import load_model, save_model
 
 TERRAINS6 = ("cobblestone", "brick", "grass", "sand", "floor", "carpet")
 
@@ -190,14 +189,15 @@ def test_binary_readout_is_the_sigmoid_of_eq4(data):
     np.testing.assert_allclose(clf.predict_proba(X[keep])[:, 1], 1 / (1 + np.exp(-alpha)), rtol=1e-10)
 
 
-def test_classifier_state_round_trip(data):
+def test_classifier_model_file_round_trip(data, tmp_path):
     (X, y), (Xt, _) = data
-    clf = EigenFeatureClassifier(C=0.5).fit(X, y)
-    arrays, meta = clf.get_state()
-    meta = json.loads(json.dumps(meta))
-    clone = EigenFeatureClassifier.from_state(arrays, meta)
+    clf = EigenFeatureClassifier(C=0.5, log_eigenvalues=True).fit(X, y)
+    clone = load_model(save_model(clf, tmp_path / "eigen.npz"))
+    assert type(clone) is EigenFeatureClassifier and clone.get_params() == clf.get_params()
+    np.testing.assert_array_equal(clone.classes_, clf.classes_)
+    np.testing.assert_array_equal(clone.predict(Xt), clf.predict(Xt))
     np.testing.assert_array_equal(clone.predict_proba(Xt), clf.predict_proba(Xt))
-    assert clone.get_params() == clf.get_params()
+    np.testing.assert_array_equal(clone.log_likelihoods(Xt), clf.log_likelihoods(Xt))
 
 
 def test_classifier_bad_inputs(data):

@@ -87,6 +87,7 @@ def _stream(est, recs, chunk=37):
     n = next(iter(recs.values())).n_samples
     for k in range(0, n, chunk):  # uneven chunks of 0.37 s
         posts += [out["posterior"] for out in est.step({s: r.signals[k:k + chunk] for s, r in recs.items()})]
+    posts += [out["posterior"] for out in est.finish()]  # the windows waiting for later samples
     return np.array(posts)
 
 

@@ -51,7 +51,12 @@ def test_step_equals_run_when_classes_are_created(fitted):
     n = next(iter(recs.values())).n_samples
     for k in range(0, n, 29):
         rows += est.step({s: r.signals[k:k + 29] for s, r in recs.items()})
-    est.reset()
+    # the last windows wait for the samples after them (the exciser's look-ahead)
+    fe = fitted.front_ends_["s1"]
+    waiting = trace.probs.shape[0] - len(rows)
+    assert waiting == int(fe.ahead / fe.sample_rate / fitted.hop_seconds - 1e-9) + 1
+    rows += est.finish()
+    assert est.finish() == []  # the stream has ended
     assert len(rows) == trace.probs.shape[0]
     H = trace.probs.shape[1]
     for k, row in enumerate(rows):  # rows before a class was created have fewer hypotheses
@@ -86,7 +91,7 @@ def test_a_completely_lost_course_is_not_informed_and_raises_a_loss_event(fitted
     assert trace.coverage() == 0.0 and np.isnan(trace.accuracy())
     lost = [e for e in trace.events if e["kind"] == "sensor_lost"]
     assert sorted(e["sensor"] for e in lost) == ["s1", "s2"]
-    rows = fitted.reset().step({s: r.signals for s, r in recs.items()})
+    rows = fitted.reset().step({s: r.signals for s, r in recs.items()}) + fitted.finish()
     fitted.reset()
     assert [r["map"] for r in rows] == [""] * len(rows)
     assert not any(r["informed"] for r in rows)
@@ -99,3 +104,15 @@ def test_windows_after_evidence_are_informed_and_scored(fitted):
     assert trace.informed.all() and trace.coverage() == 1.0
     assert [e["sensor"] for e in trace.events if e["kind"] == "sensor_lost"] == ["s2"]
     assert trace.accuracy(settle=3.0) >= 0.9
+
+
+def test_a_sensor_of_any_name_gets_the_default_measurement_model():
+    from terrainest.estimator import default_sensor_model
+
+    train = {"imu": training(seconds=30.0)["s1"]}
+    est = TerrainEstimator(window=1.0, new_terrain=False, auto_label=False, random_state=0).fit(train)
+    assert est.sensor_names_ == ("imu",)
+    assert type(est.models_["imu"].classifier_) is type(default_sensor_model())
+    trace = est.run({"imu": course_recordings([("a", 8.0), ("c", 8.0)], 5)["s1"]})
+    assert trace.accuracy() > 0.7
+    assert est.get_params()["sensors"] is None  # the default is chosen in fit, not stored

@@ -102,7 +102,7 @@ def test_deterministic(fitted):
     [({"input_channel": 1, "target_channel": 1}, "differ"), ({"target_channel": 5}, "target_channel"),
      ({"input_channel": -1}, "input_channel"), ({"forgetting": 0.0}, "forgetting"),
      ({"novelty_quantile": 1.0}, "novelty_quantile"), ({"warmup": np.nan}, "warmup"),
-     ({"spectral_radius": np.inf}, "spectral_radius")],
+     ({"spectral_radius": np.inf}, "spectral_radius"), ({"beta": True}, "beta must be a finite number")],
 )
 def test_bad_parameters(fitted, kwargs, word):
     _, X, y = fitted

@@ -92,22 +92,34 @@ def _undeclared(cls) -> bool:
     return "_SAVED" not in vars(cls)
 
 
-@pytest.mark.xfail(_undeclared(terrainest.SemiSupervisedTerrainClassifier), raises=ValueError,
-                   reason="SemiSupervisedTerrainClassifier does not declare _SAVED yet")
 def test_semi_supervised_buffer_survives(tmp_path):
     X, y = panel(classes=("floor", "sand", "grass"))
-    model = terrainest.SemiSupervisedTerrainClassifier(m_disc=4.0, rule="distance", random_state=0).fit(X, y)
+    model = terrainest.SemiSupervisedTerrainClassifier(m_disc=4.0, rule="distance", agree_distance=100.0,
+                                                       random_state=0).fit(X, y)
     Xn, _ = panel(classes=("brick",), seed=3, n_per_class=12)
     model.partial_fit(Xn)  # buffered, not yet a class
+    assert model.buffer_.shape[0] == 12 and list(model.classes_) == ["floor", "grass", "sand", "new"]
+    derived = {"catalogue", "pooled_precision_", "new_log_level_", "m_trust_"}
+    assert set(type(model)._SAVED) - set(vars(model)) == set()
+    assert set(vars(model)) - set(type(model)._SAVED) == derived
     back = load_model(save_model(model, tmp_path / "semi.npz"))
+    np.testing.assert_array_equal(back.buffer_, model.buffer_)
+    np.testing.assert_array_equal(back.pending_, model.pending_)
+    assert back.pending_buffered_ == model.pending_buffered_
+    for name in derived - {"catalogue"}:
+        np.testing.assert_array_equal(getattr(back, name), getattr(model, name))
     Xt, _ = panel(classes=("floor", "brick"), seed=4, n_per_class=5)
     np.testing.assert_array_equal(back.predict(Xt), model.predict(Xt))
+    np.testing.assert_array_equal(back.predict_proba(Xt), model.predict_proba(Xt))
+    np.testing.assert_array_equal(back.distances(Xt), model.distances(Xt))
     # continuing the stream gives the same classes either way
     more, _ = panel(classes=("brick",), seed=5, n_per_class=30)
     model.partial_fit(more)
     back.partial_fit(more)
-    assert list(back.classes_) == list(model.classes_)
+    assert list(back.classes_) == list(model.classes_) == ["floor", "grass", "sand", "new_1", "new"]
+    assert back.events_ == model.events_ and back.properties_ == model.properties_
     np.testing.assert_array_equal(back.predict(Xt), model.predict(Xt))
+    np.testing.assert_array_equal(back.predict_proba(Xt), model.predict_proba(Xt))
 
 
 @pytest.mark.xfail(_undeclared(terrainest.TerrainEstimator), raises=ValueError,

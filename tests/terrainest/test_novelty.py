@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
@@ -21,6 +19,7 @@ from terrainest.models.novelty import (
     regularised_covariance,
     trust_bound,
 )
+from terrainest.persistence import load_model, save_model
 
 KNOWN = ("brick", "grass", "sand", "floor", "carpet")
 NEW = "cobblestone"
@@ -197,13 +196,17 @@ def test_unusable_window(detector, data):
     assert detector.predict_terrain(X)[1] == ""
 
 
-def test_state_round_trip(detector, data):
+def test_model_file_round_trip(detector, data, tmp_path):
     _, _, Xk, _, Xn = data
-    arrays, meta = detector.get_state()
-    clone = NoveltyDetector.from_state(arrays, json.loads(json.dumps(meta)))
+    clone = load_model(save_model(detector, tmp_path / "novelty.npz"))
+    assert type(clone) is NoveltyDetector and clone.get_params() == detector.get_params()
     Xa = np.concatenate([Xk, Xn])
+    Xa[::7] = np.nan  # unusable windows
     np.testing.assert_array_equal(clone.decision_function(Xa), detector.decision_function(Xa))
+    np.testing.assert_array_equal(clone.predict_terrain(Xa), detector.predict_terrain(Xa))
     np.testing.assert_array_equal(clone.log_likelihoods(Xa), detector.log_likelihoods(Xa))
+    np.testing.assert_array_equal(clone.hypothesis_log_likelihoods(Xa),
+                                  detector.hypothesis_log_likelihoods(Xa))
 
 
 @pytest.mark.parametrize("params, match", [

@@ -10,6 +10,7 @@ import pytest
 from terrainest.evaluation.seed_b import panel, semi_supervised_stream, synthetic_whisker_recordings
 from terrainest.catalogue import PROPERTY_NAMES
 from terrainest.models.semisupervised import SemiSupervisedTerrainClassifier
+from terrainest.persistence import load_model, save_model, saved_fields
 from terrainest.physics.terrain import TERRAINS, terrain_properties
 from terrainest.recording import Recording
 
@@ -39,6 +40,38 @@ def created(model):
     return [e["class"] for e in model.events_ if e["event"] == "created"]
 
 
+def round_trip(model, tmp_path, name="semi"):
+    """`model` written with save_model and read back with load_model."""
+    return load_model(save_model(model, tmp_path / f"{name}.npz"))
+
+
+def assert_same(a, b, where="model"):
+    """Equal values (arrays bit for bit, with their dtypes), recursing into saved objects."""
+    if isinstance(a, np.ndarray):
+        assert isinstance(b, np.ndarray) and a.dtype == b.dtype, where
+        np.testing.assert_array_equal(b, a, err_msg=where)
+    elif isinstance(a, tuple) and hasattr(a, "_fields"):  # ClassGaussians
+        assert type(b) is type(a), where
+        for f in a._fields:
+            assert_same(getattr(a, f), getattr(b, f), f"{where}.{f}")
+    elif isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), where
+        for k in a:
+            assert_same(a[k], b[k], f"{where}[{k!r}]")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), where
+        for k, (u, v) in enumerate(zip(a, b)):
+            assert_same(u, v, f"{where}[{k}]")
+    elif hasattr(type(a), "_SAVED"):
+        assert type(b) is type(a), where
+        for f in saved_fields(type(a)):
+            assert hasattr(a, f) == hasattr(b, f), f"{where}.{f}"
+            if hasattr(a, f):
+                assert_same(getattr(a, f), getattr(b, f), f"{where}.{f}")
+    else:
+        assert a == b and type(a) is type(b), f"{where}: {a!r} != {b!r}"
+
+
 def test_fit_balances_the_database_at_n_per_class(model, data):
     X, y, *_ = data
     assert all(np.sum(y == c) > 200 for c in KNOWN)
@@ -64,18 +97,20 @@ def test_new_stream_creates_exactly_one_class_after_30_segments(model, data):
     assert "new_1" in model.classes_ and "new_1" not in model.readout_classes_
 
 
-def test_real_floor_without_catalogue_gets_no_simulated_properties(data):
+def test_real_floor_without_catalogue_gets_no_simulated_properties(data, tmp_path):
     """Classes named like simulator terrains (a real robot's "floor") get no simulated values."""
     X, y, *_, Xn = data
     m = SemiSupervisedTerrainClassifier(**PARAMS).fit(X, y)
     assert "floor" in m.known_classes_ and m.catalogue_ is None
     m.partial_fit(Xn[:30])
     assert m.properties_["new_1"]["physical"] is None
-    assert m.get_state()[1]["params"]["catalogue"] is None
+    back = round_trip(m, tmp_path)
+    assert back.catalogue is None and back.catalogue_ is None
+    assert back.properties_["new_1"]["physical"] is None
 
 
 @pytest.mark.parametrize("kind", ["mapping", "recordings"])
-def test_created_class_gets_weighted_catalogue_properties(data, kind):
+def test_created_class_gets_weighted_catalogue_properties(data, kind, tmp_path):
     X, y, *_, Xn = data
     # the user's own terrains: damping values unlike any of the simulator's
     user = {c: {**v, "damping": 10.0 + k} for k, (c, v) in enumerate(terrain_properties(KNOWN).items())}
@@ -93,6 +128,10 @@ def test_created_class_gets_weighted_catalogue_properties(data, kind):
     for p in PROPERTY_NAMES:
         assert props["physical"][p] == pytest.approx(x1 * user[n1][p] + x2 * user[n2][p])
     assert props["physical"]["damping"] > 10.0
+    # a catalogue of Recordings too: the file holds the checked catalogue as a plain mapping
+    back = round_trip(m, tmp_path)
+    assert back.catalogue == {c: user[c] for c in KNOWN} and back.properties_ == m.properties_
+    assert_same(m.catalogue_, back.catalogue_)
 
 
 def test_partly_known_catalogue_and_bad_catalogue(data):
@@ -165,41 +204,32 @@ def test_predict_proba_columns_and_rows(model, data):
     assert agree > 0.95
 
 
-def test_state_round_trip_keeps_the_buffer_and_continues_identically(model, data):
+def test_model_file_keeps_the_buffer_and_continues_identically(model, data, tmp_path):
     _, _, Xk, _, Xn = data
     model.partial_fit(Xn[:45])  # creates new_1, nothing pending
     model.partial_fit(Xk[:7])
     model.partial_fit(Xn[200:212])  # close to new_1 now: counted for new_1
     model.partial_fit(Xn[-3:])
-    arrays, meta = model.get_state()
-    text = json.dumps(meta)  # JSON-ready
-    assert all(isinstance(v, np.ndarray) and v.dtype.kind == "f" for v in arrays.values())
-    clone = SemiSupervisedTerrainClassifier.from_state({k: v.copy() for k, v in arrays.items()},
-                                                       json.loads(text))
+    clone = round_trip(model, tmp_path)
+    assert_same(model, clone)
+    for name in ("pooled_precision_", "new_log_level_", "m_trust_"):  # rebuilt by _restore
+        assert_same(getattr(model, name), getattr(clone, name), name)
     Xa = np.concatenate([Xk, Xn])
     np.testing.assert_array_equal(clone.predict(Xa), model.predict(Xa))
     np.testing.assert_array_equal(clone.predict_proba(Xa), model.predict_proba(Xa))
-    np.testing.assert_array_equal(clone.buffer_, model.buffer_)
-    np.testing.assert_array_equal(clone.pending_, model.pending_)
     # continue the stream on both: same events and state
     for m in (model, clone):
         m.partial_fit(Xk[7:40])
         m.partial_fit(Xn[45:120])
     assert clone.events_ == model.events_
-    a2, m2 = model.get_state()
-    b2, n2 = clone.get_state()
-    assert m2 == n2 and a2.keys() == b2.keys()
-    for k in a2:
-        np.testing.assert_array_equal(a2[k], b2[k])
+    assert_same(model, clone)
 
 
-def test_state_round_trip_keeps_the_catalogue(data):
+def test_model_file_keeps_the_catalogue(data, tmp_path):
     X, y, *_, Xn = data
     m = SemiSupervisedTerrainClassifier(**PARAMS, catalogue=terrain_properties(KNOWN)).fit(X, y)
-    arrays, meta = m.get_state()
-    meta = json.loads(json.dumps(meta))
-    assert meta["params"]["catalogue"] == terrain_properties(KNOWN)
-    clone = SemiSupervisedTerrainClassifier.from_state(arrays, meta)
+    clone = round_trip(m, tmp_path)
+    assert clone.get_params()["catalogue"] == terrain_properties(KNOWN)
     assert clone.catalogue_.keys() == m.catalogue_.keys()
     for c in KNOWN:
         np.testing.assert_array_equal(clone.catalogue_[c], m.catalogue_[c])
@@ -208,14 +238,22 @@ def test_state_round_trip_keeps_the_catalogue(data):
     assert clone.properties_ == m.properties_ and m.properties_["new_1"]["physical"] is not None
 
 
-def test_buffer_survives_a_save_load(model, data):
+def test_buffer_survives_a_save_load(model, data, tmp_path):
     *_, Xn = data
     model.partial_fit(Xn[:12])
-    arrays, meta = model.get_state()
-    clone = SemiSupervisedTerrainClassifier.from_state(arrays, json.loads(json.dumps(meta)))
+    clone = round_trip(model, tmp_path)
     assert clone.buffer_.shape[0] == 12  # pairs of agreeing windows
+    np.testing.assert_array_equal(clone.buffer_, model.buffer_)
     clone.partial_fit(Xn[12:30])
     assert created(clone) == ["new_1"]
+
+
+def test_unfitted_model_file(tmp_path):
+    m = SemiSupervisedTerrainClassifier(**PARAMS, buffer_size=7)
+    clone = round_trip(m, tmp_path)
+    assert clone.get_params() == m.get_params()
+    with pytest.raises(ValueError, match="not fitted"):
+        clone.predict(np.zeros((1, 3, 50)))
 
 
 def test_labelled_partial_fit_adds_a_class(model, data):
@@ -244,18 +282,6 @@ def test_squared_scale_matches_the_mahalanobis_scale(data):
     a.partial_fit(Xn[:60])
     b.partial_fit(Xn[:60])
     assert a.events_ == b.events_ and created(a) == ["new_1"]
-
-
-def test_state_without_distance_keeps_its_old_meaning(data):
-    X, y, Xk, _, Xn = data
-    old = SemiSupervisedTerrainClassifier(**{**PARAMS, "rule": "seed", "m_trust": np.inf}).fit(X, y)
-    arrays, meta = old.get_state()
-    meta = json.loads(json.dumps(meta))
-    del meta["params"]["distance"], meta["params"]["m_trust"]  # written before they existed
-    clone = SemiSupervisedTerrainClassifier.from_state(arrays, meta)
-    assert clone.distance == "mahalanobis"
-    Xa = np.concatenate([Xk, Xn])
-    np.testing.assert_array_equal(clone.predict(Xa), old.predict(Xa))
 
 
 def test_stream_protocol_function():
@@ -296,8 +322,6 @@ def test_bad_inputs_raise(model, data):
     lossy[0, 0, 5] = np.inf
     with pytest.raises(ValueError, match="infinite"):
         model.partial_fit(lossy)
-    with pytest.raises(ValueError, match="format"):
-        SemiSupervisedTerrainClassifier.from_state({}, {"format": "other"})
 
 
 # -- the seed-B protocol functions (terrainest.evaluation.seed_b) on synthetic recordings --------
