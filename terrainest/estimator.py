@@ -24,9 +24,9 @@ from terrainest.catalogue import PROPERTY_NAMES, as_catalogue, properties_from_r
 from terrainest.estimator_checks import (check_estimator_params, check_fit_input, check_run_input,
                                          check_step_samples)
 from terrainest.filters.excursion import ExcursionDetector
-from terrainest.frontend import BlockStream, SensorFrontEnd, bump_mask, recording_blocks
+from terrainest.frontend import SensorFrontEnd, bump_mask, recording_blocks
 from terrainest.recording import Recording
-from terrainest.session import Session
+from terrainest.session import Session, Stream
 from terrainest.training import (balanced, fit_observers, fit_sensor_model, learn_fusion,
                                  refit_front_ends, shared_classes, training_windows)
 
@@ -297,19 +297,10 @@ class TerrainEstimator(BaseEstimator):
                 first, stale = k, False
             meas = {s: m[0][k - first] for s, m in measured.items()}
             cut = {s: m[1][k - first] for s, m in measured.items()}
-            rows.append(self._advance(session, meas, cut, k, t_end[k]))
+            rows.append(session.advance_window(meas, cut, k, t_end[k]))
             stale = rows[-1]["event"] is not None
         return trace_from_rows(t_end, truth, rows, list(recordings), session.hypotheses,
                                self.new_terrain, session.created)
-
-    @staticmethod
-    def _advance(session: Session, meas: Mapping[str, Any], windows: Mapping[str, np.ndarray],
-                 k: int, t: float) -> dict[str, Any]:
-        """Window `k` (ending at `t` s) through the session; the labeller sees its cut samples."""
-        row = session.advance(meas, windows)
-        if row["event"] is not None:
-            row["event"].update({"window": k, "t": float(t)})
-        return row
 
     # -- streaming ----------------------------------------------------------------------------------
     def reset(self) -> "TerrainEstimator":
@@ -343,19 +334,8 @@ class TerrainEstimator(BaseEstimator):
         self._check_fitted()
         checked = check_step_samples(self, samples)
         if getattr(self, "_live", None) is None:
-            session = Session(self)
-            streams = {s: BlockStream(n_channels=len(self.channels_[s]),
-                                      sample_rate=self.sample_rates_[s], hop=self.hop_seconds,
-                                      length=session.front_ends[s].length,
-                                      lead=session.front_ends[s].lead,
-                                      ahead=session.front_ends[s].ahead)
-                       for s in self.sensor_names_}
-            self._live = {"session": session, "streams": streams, "k": 0}
-        live = self._live
-        session, streams = live["session"], live["streams"]
-        for s, a in checked.items():
-            streams[s].push(a)
-        return self._stream_windows(lambda st, k: st.ready(k))
+            self._live = Stream(self)
+        return self._live.push(checked)
 
     def finish(self) -> list[dict[str, Any]]:
         """End the stream: the windows whose samples have all arrived but which still wait for
@@ -364,28 +344,8 @@ class TerrainEstimator(BaseEstimator):
         the next `step` starts a new stream. `step` over a recording's samples, then `finish`,
         gives exactly the rows of `run`."""
         self._check_fitted()
-        if getattr(self, "_live", None) is None:
-            return []
-        rows = self._stream_windows(lambda st, k: st.complete(k))
-        self._live = None
-        return rows
-
-    def _stream_windows(self, available: Any) -> list[dict[str, Any]]:
-        """Measure and filter every streamed window `available(stream, k)` says can be."""
-        live = self._live
-        session, streams = live["session"], live["streams"]
-        results = []
-        while streams and all(available(st, live["k"]) for st in streams.values()):
-            k = live["k"]
-            t = k * self.hop_seconds + self.window
-            measured = {s: session.front_ends[s].measure(st.block(k)[None], np.array([t]))
-                        for s, st in streams.items()}
-            results.append(self._advance(session, {s: m[0][0] for s, m in measured.items()},
-                                         {s: m[1][0] for s, m in measured.items()}, k, t))
-            live["k"] = k + 1
-            for st in streams.values():
-                st.release(k + 1)
-        return results
+        live, self._live = getattr(self, "_live", None), None
+        return [] if live is None else live.finish()
 
     # -- created classes ----------------------------------------------------------------------------
     def adopt(self, trace: BeliefTrace) -> "TerrainEstimator":

@@ -22,9 +22,10 @@ from terrainest.catalogue import PROPERTY_NAMES
 from terrainest.filters.fuse import FusionFilter, FusionParams, WindowMeasurement
 from terrainest.filters.hmm import sticky_transition_matrix
 from terrainest.filters.properties import PropertyFilter
+from terrainest.frontend import BlockStream
 from terrainest.training import refit_front_ends
 
-__all__ = ["Session", "property_measurement"]
+__all__ = ["Session", "Stream", "property_measurement"]
 
 NOVELTY_MIN_RELIABILITY = 0.95  # windows more disturbed than this give no novelty evidence
 #: Total-variation distance from the prior below which a belief carries no information.
@@ -130,6 +131,14 @@ class Session:
                 "property_std": self.property_filter.std.copy(),
                 "loglik": terms.rows, "weight": terms.weights}
 
+    def advance_window(self, measurements: Mapping[str, WindowMeasurement],
+                       windows: Mapping[str, np.ndarray], k: int, t: float) -> dict[str, Any]:
+        """`advance` for window `k` (ending at `t` s); an event says which window made it."""
+        row = self.advance(measurements, windows)
+        if row["event"] is not None:
+            row["event"].update({"window": k, "t": float(t)})
+        return row
+
     def _losses(self, measurements: Mapping[str, WindowMeasurement]) -> list[dict[str, Any]]:
         """A ``sensor_lost`` event when a given sensor has delivered nothing for longer than a
         window (consecutive windows without a measurement), once per outage."""
@@ -199,3 +208,46 @@ class Session:
             return None, None
         w = np.exp(total - total.max())
         return property_measurement(w / w.sum(), known, self.properties)
+
+
+class Stream:
+    """A session fed with samples as they arrive (`TerrainEstimator.step`).
+
+    Each sensor's samples go to a `terrainest.frontend.BlockStream`; window ``k`` (ending at
+    ``k hop + window`` s) is measured once every sensor's block for it is ready, exactly as
+    `TerrainEstimator.run` measures it from whole recordings.
+    """
+
+    def __init__(self, estimator: Any) -> None:
+        self.session = Session(estimator)
+        self.hop, self.window = estimator.hop_seconds, estimator.window
+        fes = self.session.front_ends
+        self.streams = {s: BlockStream(n_channels=len(estimator.channels_[s]),
+                                       sample_rate=estimator.sample_rates_[s], hop=self.hop,
+                                       length=fes[s].length, lead=fes[s].lead, ahead=fes[s].ahead)
+                        for s in estimator.sensor_names_}
+        self.k = 0
+
+    def push(self, samples: Mapping[str, np.ndarray]) -> list[dict[str, Any]]:
+        """Append checked samples per sensor; the rows of the windows now ready."""
+        for s, a in samples.items():
+            self.streams[s].push(a)
+        return self._windows(lambda st, k: st.ready(k))
+
+    def finish(self) -> list[dict[str, Any]]:
+        """The rows of the windows whose own samples have arrived, with NaN for the samples
+        after them that never will."""
+        return self._windows(lambda st, k: st.complete(k))
+
+    def _windows(self, available: Any) -> list[dict[str, Any]]:
+        rows = []
+        while self.streams and all(available(st, self.k) for st in self.streams.values()):
+            k, t = self.k, self.k * self.hop + self.window
+            measured = {s: self.session.front_ends[s].measure(st.block(k)[None], np.array([t]))
+                        for s, st in self.streams.items()}
+            rows.append(self.session.advance_window({s: m[0][0] for s, m in measured.items()},
+                                                    {s: m[1][0] for s, m in measured.items()}, k, t))
+            self.k = k + 1
+            for st in self.streams.values():
+                st.release(k + 1)
+        return rows
