@@ -116,3 +116,23 @@ def test_a_sensor_of_any_name_gets_the_default_measurement_model():
     trace = est.run({"imu": course_recordings([("a", 8.0), ("c", 8.0)], 5)["s1"]})
     assert trace.accuracy() > 0.7
     assert est.get_params()["sensors"] is None  # the default is chosen in fit, not stored
+
+
+def test_a_window_is_cut_as_a_pass_over_the_whole_recording_cuts_it(fitted):
+    """The block a window is measured from holds the lead-in and look-ahead the exciser needs:
+    away from the recording's ends, its cut equals the cut of one pass over the recording (how
+    the training recordings were cut)."""
+    from terrainest.frontend import recording_blocks
+
+    fe = fitted.front_ends_["s1"]
+    assert fe.exciser is not None
+    assert fe.lead >= fe.exciser.baseline_length and fe.ahead == fe.exciser.baseline_length // 2
+    rec = _faulty_course(903)["s1"]
+    whole = fe.cut_mask(rec.signals)
+    starts = rec.t[0] + np.arange(8.0, 20.0, 0.5)
+    blocks = recording_blocks(rec, starts, fe.length, fe.lead, fe.ahead)
+    _, panels = fe.measure(blocks, starts + fitted.window)
+    first = np.searchsorted(rec.t, starts - 1e-9)
+    for i, a in enumerate(first):
+        expected = np.where(whole[a:a + fe.length, None], np.nan, rec.signals[a:a + fe.length]).T
+        np.testing.assert_array_equal(np.isnan(panels[i]), np.isnan(expected))
