@@ -14,7 +14,13 @@ def test_there_are_three_notebooks():
     assert {"seed_a_reproduction", "seed_b_reproduction", "filter_analysis"} <= names
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+#: Notebooks whose test mode takes minutes (fitting estimators over simulated courses): slow
+#: tests, which `.ci/run` runs too.
+HEAVY = {"filter_analysis"}
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.stem in HEAVY else p
+                                  for p in NOTEBOOKS], ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_executes(path, tmp_path_factory, monkeypatch):
     jupytext = pytest.importorskip("jupytext")
     nbclient = pytest.importorskip("nbclient")

@@ -27,6 +27,9 @@ def tiny(tmp_path_factory):
         mp.undo()
 
 
+# The tests on `tiny` fit an estimator and run it over nine courses per fault level (about a
+# minute): slow tests, which `.ci/run` runs too.
+@pytest.mark.slow
 def test_structure_is_json_ready(tiny):
     assert set(tiny) == {"clean", "curves", "windows_scored", "setup"}
     assert set(tiny["curves"]) == {"dropout", "flatline", "drift"}
@@ -42,6 +45,7 @@ def test_structure_is_json_ready(tiny):
     json.loads(json.dumps(tiny))  # plain values only
 
 
+@pytest.mark.slow
 def test_accuracy_degrades_with_fault_level(tiny):
     clean = tiny["clean"]["fused"]
     assert clean >= 0.7  # three well separated terrains, both sensors
