@@ -50,9 +50,8 @@ estimates from the robot's published photographs and servo class, not measuremen
 bearing area, the side support and the variability (gait jitter, heterogeneity scale, sensor
 noise) are calibrated by `terrainest.evaluation.leg_calibration`.
 
-Speed (`leg_real_time_factor`): about 90 simulated seconds per CPU second on one core with
-the default 1 ms step (``time_step=2e-3``: about 170); some 60 % of the time is Exudyn's
-solver, the rest the Python pre-step function (symbolic variables, sand and reflex state).
+Speed: `terrainest bench` measures it (``leg_real_time_factor``). The time goes to Exudyn's
+solver and to the Python pre-step function (symbolic variables, sand and reflex state).
 """
 
 from __future__ import annotations

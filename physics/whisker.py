@@ -68,11 +68,10 @@ Validation (tests/physics/test_whisker.py)
 
 Calibration
 -----------
-With the defaults, seed B's own pipeline (covariance eigen-features of 1.5 s windows and
-logistic regression, six terrains, 0.2 m/s, 600 s per terrain) scores about 88 % on random
-70/30 splits and 87 % when trained and tested on different simulation seeds (seed B: 86.2 %),
-confusing carpet with floor (15-20 %) and sand with grass (10-14 %); see
-`terrainest.evaluation.whisker_calibration`.
+The defaults are calibrated so that seed B's own pipeline (covariance eigen-features of 1.5 s
+windows and logistic regression, six terrains, 0.2 m/s) lands near seed B's reported accuracy
+and confusions; `terrainest.evaluation.whisker_calibration` measures it (figures in
+``docs/protocols.md``).
 
 Determinism
 -----------
