@@ -126,7 +126,7 @@ class SensorFrontEnd:
         need = [int(round(LEAD_IN * self.sample_rate))]
         if self.exciser is not None:
             need.append(int(self.exciser.baseline_length))
-        need += [int(math.ceil(2 * getattr(o, "scale_memory", 0.0))) for o in self.observers.values()]
+        need += [int(math.ceil(2 * o.scale_memory)) for o in self.observers.values()]
         return max(need)
 
     @property
