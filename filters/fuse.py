@@ -9,11 +9,25 @@ takes the filtered belief of the last window and every sensor's `WindowMeasureme
    disturbance observers' reliability expected under the predicted belief); a window the pooled
    observer finds disturbed gives no novelty evidence (its "new" entry is set to 0); the row is
    floored (`terrainest.filters.floor_loglik`: one window moves the log-odds by at most
-   ``log(1/floor)``) and tempered by ``w = clip(weight * r, 0, 1)``;
+   ``log(1/floor)``) and tempered by ``w = clip(weight * r, 0, 1)`` (the sensor's fusion weight,
+   or its solo weight when no other sensor measured the window);
 3. under "new", each sensor's row is scored under its predicted look belief, which the window
    then updates (a held look, ``look_memory``, or a Polya urn over the visit's mix, ``look_mix``);
-4. the tempered rows are summed and the sum corrects ``p^`` by `terrainest.filters.forward_step`
-   (the same correction `hmm_filter` and `TerrainFilter` use).
+4. with a fault prior (`FusionParams.fault_entry` > 0), each sensor is *healthy* or *faulty*, a
+   sticky latent of its own: under "faulty" its window says nothing about the terrain (every
+   hypothesis gets the same value, the window's novelty entry: how unlike every known class it
+   looks), so the tempered row becomes ``log((1 - f^) exp(row) + f^ exp(novelty))`` with ``f^``
+   the predicted probability of a fault. A window unlike anything known that only one sensor
+   sees is then explained by that sensor's fault or by a new terrain, by their priors: entering
+   a fault is likelier than entering a new terrain, and two sensors failing together is not
+   (see `fault_prior`). The health belief is kept per sensor apart from the terrain (an
+   assumed-density filter, as the looks). `TerrainEstimator` does not use it: with novelty as
+   the only evidence of a fault, a fault and a new terrain that one sensor sees differ only by
+   their priors, and no one prior serves the simulated and the real protocols
+   (docs/defaults.md, "Sensor health");
+5. the tempered rows are summed and the sum corrects ``p^`` by `terrainest.filters.forward_step`
+   (the same correction `hmm_filter` and `TerrainFilter` use); each sensor's fault probability
+   is the posterior mean of its fault probability given the hypothesis.
 
 With one sensor, weight 1, full reliability, no floor and no looks this is exactly the HMM forward
 step (tested against `hmm_filter`); with looks it is the assumed-density filter of
@@ -31,7 +45,7 @@ from terrainest.filters.likelihood import floor_loglik
 from terrainest.filters.looks import new_loglik, predict_look_counts, predict_looks, urn_looks
 
 __all__ = ["WindowMeasurement", "FusionParams", "FusionState", "WindowTerms", "fuse_terms",
-           "fuse_step", "FusionFilter", "missing_measurement"]
+           "fuse_step", "FusionFilter", "missing_measurement", "fault_prior"]
 
 
 class WindowMeasurement(NamedTuple):
@@ -79,6 +93,8 @@ class FusionParams(NamedTuple):
         Likelihood floor in (0, 1).
     weights : dict of str -> float
         Per-sensor tempering exponent (fusion weight) in [0, 1].
+    solo_weights : dict of str -> float
+        Per-sensor exponent in a window that no other sensor measured (default: `weights`).
     look_priors : dict of str -> ndarray (H,) or None
         Per sensor, the log prior of a never-seen terrain's looks (``[like class 0, ..., like
         none]``, `terrainest.filters.look_prior`); None for a sensor scored without looks.
@@ -88,16 +104,42 @@ class FusionParams(NamedTuple):
         Probability that a held look is kept from one window to the next.
     novelty_min_reliability : float
         Windows the pooled observer finds less reliable than this give no novelty evidence.
+    fault_entry : float
+        Probability per window that a healthy sensor becomes faulty (0: sensors are always
+        healthy, and the step is the one without health).
+    fault_stay : float
+        Probability per window that a faulty sensor stays faulty.
     """
 
     transition: np.ndarray
     new_terrain: bool = True
     floor: float = 0.05
     weights: Mapping[str, float] = {}
+    solo_weights: Mapping[str, float] = {}
     look_priors: Mapping[str, np.ndarray | None] = {}
     look_mix: float | None = 1.0
     look_memory: float = 0.0
     novelty_min_reliability: float = 0.95
+    fault_entry: float = 0.0
+    fault_stay: float = 0.0
+
+
+def fault_prior(transition: np.ndarray, n_sensors: int) -> tuple[float, float]:
+    """``(fault_entry, fault_stay)`` for `n_sensors` sensors under a terrain `transition` whose
+    last state is "new".
+
+    A fault is entered with probability ``sqrt(e)``, ``e`` the mean probability of entering
+    "new" from a known terrain, and lasts as a terrain does (the mean probability of staying on
+    a known one). So one sensor departing from everything known is likelier faulty
+    (``sqrt(e) > e``) and two departing together likelier on a new terrain (``e > sqrt(e)^2``
+    ties; a third tips it). With one sensor a fault and a new terrain cannot be told apart, and
+    there is no fault prior: ``(0, 0)``.
+    """
+    A = np.asarray(transition, dtype=float)
+    if n_sensors < 2 or A.shape[0] < 2:
+        return 0.0, 0.0
+    known = np.arange(A.shape[0] - 1)
+    return float(np.sqrt(A[known, -1].mean())), float(A[known, known].mean())
 
 
 class WindowTerms(NamedTuple):
@@ -111,11 +153,18 @@ class WindowTerms(NamedTuple):
         Each sensor's floored, untempered row (its own view; "new" scored under its looks).
     weights : dict of str -> float
         The tempering exponent each sensor's window received (0 when lost).
+    faulty : dict of str -> ndarray (H,)
+        Per sensor in the health model: the probability that it is faulty given each
+        hypothesis and the window; a sensor not in it keeps its predicted fault probability.
+    predicted_faults : dict of str -> float
+        Every sensor's predicted fault probability (the health model only).
     """
 
     total: np.ndarray | None
     rows: dict[str, np.ndarray]
     weights: dict[str, float]
+    faulty: dict[str, np.ndarray] = {}
+    predicted_faults: dict[str, float] = {}
 
 
 class FusionState(NamedTuple):
@@ -130,11 +179,14 @@ class FusionState(NamedTuple):
         belief over the held look (`look_memory`).
     terms : WindowTerms or None
         How the step that made this state was composed (None before any step).
+    faults : dict of str -> float, or None
+        Per sensor, the probability that it is faulty (None or a missing sensor: 0).
     """
 
     probs: np.ndarray
     looks: dict[str, np.ndarray]
     terms: WindowTerms | None = None
+    faults: dict[str, float] | None = None
 
 
 def _reliability(m: WindowMeasurement, predicted: np.ndarray, new_terrain: bool) -> tuple[float, float]:
@@ -180,6 +232,8 @@ def fuse_terms(state: FusionState, measurements: Mapping[str, WindowMeasurement]
     total = np.zeros(post.size)
     present = False
     rows, weights, looks = {}, {}, dict(state.looks)
+    predicted_faults, faulty = _predicted_faults(state, measurements, params), {}
+    measured = [s for s, m in measurements.items() if not np.isnan(np.asarray(m.loglik, float)).all()]
     for s, m in measurements.items():
         prior = params.look_priors.get(s)
         q_pred = None
@@ -194,18 +248,45 @@ def fuse_terms(state: FusionState, measurements: Mapping[str, WindowMeasurement]
         if params.new_terrain and undisturbed < params.novelty_min_reliability:
             ll[-1] = 0.0  # a bumped or stuck window looks unusual: no novelty evidence
         ll = floor_loglik(ll, params.floor)
-        w = float(np.clip(params.weights.get(s, 1.0) * rel, 0.0, 1.0))
+        base = params.weights.get(s, 1.0)
+        if measured == [s]:
+            base = params.solo_weights.get(s, base)
+        w = float(np.clip(base * rel, 0.0, 1.0))
         contribution = w * ll
+        novelty = float(contribution[-1]) if params.new_terrain else float("nan")
         if q_pred is not None and w > 0:
             # the window under each look: like class k, class k's; like none, the novelty
             contribution[-1], log_q = new_loglik(q_pred, contribution)
             looks[s] = looks[s] + w * np.exp(log_q) if params.look_mix is not None else log_q
             ll[-1] = new_loglik(q_pred, ll)[0]  # the sensor's own view, untempered
+        if w > 0 and predicted_faults.get(s, 0.0) > 0 and np.isfinite(novelty):
+            contribution, faulty[s] = _with_fault(contribution, novelty, predicted_faults[s])
         rows[s], weights[s] = ll, w
         if w > 0:
             total += contribution
             present = True
-    return predicted, WindowTerms(total if present else None, rows, weights), looks
+    terms = WindowTerms(total if present else None, rows, weights, faulty, predicted_faults)
+    return predicted, terms, looks
+
+
+def _predicted_faults(state: FusionState, measurements: Mapping[str, WindowMeasurement],
+                      params: FusionParams) -> dict[str, float]:
+    """Every sensor's predicted fault probability (empty without a fault prior)."""
+    if params.fault_entry <= 0:
+        return {}
+    before = dict(state.faults or {})
+    for s in measurements:
+        before.setdefault(s, 0.0)
+    return {s: f * params.fault_stay + (1.0 - f) * params.fault_entry for s, f in before.items()}
+
+
+def _with_fault(contribution: np.ndarray, novelty: float, fault: float) -> tuple[np.ndarray, np.ndarray]:
+    """A sensor's tempered row under its health: ``log((1 - f) exp(row) + f exp(novelty))``, and
+    the probability that it is faulty given each hypothesis (both (H,))."""
+    healthy = np.log1p(-fault) + contribution
+    bad = np.log(fault) + novelty
+    row = np.logaddexp(healthy, bad)
+    return row, np.exp(bad - row)
 
 
 def fuse_step(state: FusionState, measurements: Mapping[str, WindowMeasurement],
@@ -230,7 +311,11 @@ def fuse_step(state: FusionState, measurements: Mapping[str, WindowMeasurement],
     """
     predicted, terms, looks = fuse_terms(state, measurements, params)
     step = forward_step(predicted, terms.total)
-    return FusionState(step.probs, looks, terms), step.log_normaliser
+    faults = None
+    if terms.predicted_faults:
+        faults = dict(terms.predicted_faults)
+        faults.update({s: float(step.probs @ f) for s, f in terms.faulty.items()})
+    return FusionState(step.probs, looks, terms, faults), step.log_normaliser
 
 
 class FusionFilter:
@@ -277,5 +362,5 @@ class FusionFilter:
         grown = np.concatenate([p[:-1], p[-1:], [0.0]]) if params.new_terrain else np.append(p, 0.0)
         self.params = params._replace(transition=A)
         self.prior = stationary_distribution(A)
-        self.state = FusionState(grown, {})
+        self.state = FusionState(grown, {}, None, self.state.faults)
         return self

@@ -340,12 +340,15 @@ PROTOCOLS = {
     "leg-calibration": "terrainest.evaluation.leg_calibration",
     "model": "terrainest.evaluation.model_eval",
     "faults": "terrainest.evaluation.faults",
+    "logs": "terrainest.evaluation.logs",
 }
 
 
 #: The options of ``terrainest evaluate`` passed on to a protocol's ``run``: option -> keyword.
 EVALUATE_OPTIONS = {"--seed": "seed", "--data": "data", "--model": "model", "--quick": "quick",
-                    "--train-seconds": "train_seconds", "--train-recordings": "train_recordings"}
+                    "--train-seconds": "train_seconds", "--train-recordings": "train_recordings",
+                    "--config": "config", "--splits": "splits", "--open-set": "open_set",
+                    "--workers": "workers"}
 
 
 def _protocol_kwargs(args: argparse.Namespace, run: Callable[..., Any]) -> dict[str, Any]:
@@ -581,8 +584,17 @@ def _add_evaluate(sub: Any) -> None:
                                    "command and a seed. An option the protocol does not take is "
                                    "refused, never ignored.")
     p.add_argument("--protocol", required=True, choices=sorted(PROTOCOLS))
-    p.add_argument("--data", action="append", help="data folder the protocol reads (BorealTC; "
+    p.add_argument("--data", action="append", help="data folder the protocol reads (BorealTC; a "
+                                                   "folder of labelled logs for --protocol logs; "
                                                    "dataset folders for --protocol model; repeatable)")
+    p.add_argument("--config", help="configuration of the --data folder of labelled logs "
+                                    "(default DIR/terrainest.json; --protocol logs)")
+    p.add_argument("--splits", type=int, default=None,
+                   help="random splits by run (protocol logs, default 10; borealtc)")
+    p.add_argument("--open-set", action="store_true",
+                   help="also leave every terrain out in turn and score it as new (protocol logs)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes over the splits (protocol logs; results do not depend on it)")
     p.add_argument("--model", help="a model file from `terrainest train` (--protocol model)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the protocol's, 0)")
     p.add_argument("--quick", action="store_true", help="a smaller, faster version")

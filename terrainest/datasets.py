@@ -224,15 +224,19 @@ def _progress(iterable: Iterable, total: int, desc: str, enabled: bool) -> Itera
     return tqdm(iterable, total=total, desc=desc, unit="rec", file=sys.stderr)
 
 
+def pool_context():
+    """The multiprocessing context of terrainest's process pools: fork where the platform has
+    it (no re-import of exudyn per worker), spawn elsewhere."""
+    import multiprocessing as mp
+
+    fork = "fork" in mp.get_all_start_methods() and sys.platform != "darwin"
+    return mp.get_context("fork" if fork else "spawn")
+
+
 def _run_local(jobs: list[dict], out: Path, workers: int, progress: bool) -> list[dict]:
     if workers == 1:
         return [run_job(j, str(out)) for j in _progress(jobs, len(jobs), "simulating", progress)]
-    import multiprocessing as mp
-
-    # fork where the platform has it (no re-import of exudyn per worker); spawn elsewhere
-    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() and sys.platform != "darwin"
-                         else "spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=pool_context()) as pool:
         futures = [pool.submit(run_job, j, str(out)) for j in jobs]
         results = []
         for fut in _progress(futures, len(futures), "simulating", progress):

@@ -28,7 +28,8 @@ from terrainest.frontend import SensorFrontEnd, bump_mask, recording_blocks
 from terrainest.recording import Recording
 from terrainest.session import Session, Stream
 from terrainest.training import (balanced, fit_observers, fit_sensor_model, learn_fusion,
-                                 refit_front_ends, shared_classes, training_windows)
+                                 refit_front_ends, shared_classes, training_windows,
+                                 with_created)
 
 __all__ = ["TerrainEstimator", "BeliefTrace", "PROPERTY_NAMES", "DEFAULT_LOOK_ALIKE",
            "default_sensors", "default_sensor_model"]
@@ -117,11 +118,14 @@ class TerrainEstimator(BaseEstimator):
     sensor_names_ : tuple of str
     front_ends_ : dict of str -> SensorFrontEnd
     fusion_weights_ : dict of str -> float
+    solo_weights_ : dict of str -> float
+        The exponent of a sensor's likelihood in a window no other sensor measured.
     fusion_check_ : dict or None
         The filter's check of the learnt weights against every sensor alone.
     class_properties_ : dict of str -> ndarray (3,)
-    train_windows_ : dict of str -> (ndarray, ndarray)
-        Training windows and labels per sensor (for retraining with created classes).
+    train_windows_ : dict of str -> (ndarray, ndarray, ndarray)
+        Training windows, labels and recording index per sensor (for retraining with created
+        classes; a created class's windows are one recording).
     """
 
     _SAVED = ("sensors", "window", "hop", "new_terrain", "expected_duration", "floor",
@@ -129,7 +133,7 @@ class TerrainEstimator(BaseEstimator):
               "max_per_class", "n_folds", "disturbance", "excise", "look_alike", "look_memory",
               "look_mix", "new_entry_weight", "properties", "random_state", "classes_",
               "sensor_names_", "channels_", "sample_rates_", "front_ends_", "fusion_weights_",
-              "fusion_check_", "class_properties_", "train_windows_", "run_seed_")
+              "solo_weights_", "fusion_check_", "class_properties_", "train_windows_", "run_seed_")
 
     def __init__(self, *, sensors: Mapping[str, Any] | None = None, window: float = 1.5,
                  hop: float | None = None, new_terrain: bool = True,
@@ -223,7 +227,7 @@ class TerrainEstimator(BaseEstimator):
         parts = {s: self._fit_front(s, list(recordings[s])) for s in self.sensor_names_}
         panels = {s: p[2] for s, p in parts.items()}
         self.classes_ = classes = shared_classes(panels)
-        self.train_windows_ = {s: (X, y) for s, (X, y, _) in panels.items()}
+        self.train_windows_ = {s: (X, y, keys[:, 0]) for s, (X, y, keys) in panels.items()}
         self.front_ends_ = {}
         for s in self.sensor_names_:
             model = fit_sensor_model(specs[s], *balanced(*self.train_windows_[s],
@@ -234,7 +238,7 @@ class TerrainEstimator(BaseEstimator):
                 model=model, classes=classes, sample_rate=self.sample_rates_[s],
                 window=self.window, observers=parts[s][0], exciser=parts[s][1],
                 new_terrain=self.new_terrain, looks=self._looks)
-        self.fusion_weights_, self.fusion_check_ = learn_fusion(
+        self.fusion_weights_, self.solo_weights_, self.fusion_check_ = learn_fusion(
             specs, panels, classes, fusion=self.fusion_weights, n_folds=self.n_folds,
             floor=self.floor, expected_duration=self.expected_duration, hop=self.hop_seconds,
             rng=rng)
@@ -363,9 +367,7 @@ class TerrainEstimator(BaseEstimator):
                 raise ValueError(f"class {c['name']!r} is known already; adopt each trace once")
             classes = classes + (c["name"],)
             for s, Xb in c["windows"].items():
-                X, y = self.train_windows_[s]
-                self.train_windows_[s] = (np.concatenate([X, Xb]),
-                                          np.concatenate([y, np.full(len(Xb), c["name"])]))
+                self.train_windows_[s] = with_created(self.train_windows_[s], Xb, c["name"])
             if c.get("properties") is not None:
                 self.class_properties_[c["name"]] = np.asarray(c["properties"], dtype=float)
         self.front_ends_ = refit_front_ends(self, self.front_ends_, self.train_windows_, classes, rng)

@@ -176,6 +176,23 @@ def _nearest_score(gaussians: ClassGaussians, Z: np.ndarray) -> tuple[np.ndarray
     return 0.5 * d[np.arange(d.shape[0]), nearest], nearest
 
 
+def _halves(y: np.ndarray, groups: np.ndarray, recordings: np.ndarray,
+            rng: np.random.Generator) -> np.ndarray:
+    """Random halves (bool, (n,)) of the rows for the held-out scores: every source window
+    (`groups`) falls in a random half, except that a class seen in two or more `recordings`
+    has its recordings split between the halves (half of them, in a random order, in each)."""
+    _, group_idx = np.unique(groups, return_inverse=True)
+    halves = (rng.random(int(group_idx.max()) + 1) < 0.5)[group_idx]
+    for k in np.unique(y):
+        rows = np.flatnonzero(y == k)
+        names, idx = np.unique(recordings[rows], return_inverse=True)
+        if names.size >= 2:
+            pick = np.zeros(names.size, dtype=bool)
+            pick[rng.permutation(names.size)[: names.size // 2]] = True
+            halves[rows] = pick[idx]
+    return halves
+
+
 class FeatureNovelty:
     """Absolute-scale "new terrain" evidence from a density model of window features.
 
@@ -263,7 +280,8 @@ class FeatureNovelty:
         self.random_state = random_state
 
     def fit(self, F: np.ndarray, y: np.ndarray, *, valid: np.ndarray | None = None,
-            groups: np.ndarray | None = None) -> "FeatureNovelty":
+            groups: np.ndarray | None = None,
+            recordings: np.ndarray | None = None) -> "FeatureNovelty":
         """Fit on features `F` (n, n_features) with labels `y` (n,); NaN rows are ignored.
 
         Parameters
@@ -275,6 +293,11 @@ class FeatureNovelty:
         groups : ndarray, shape (n,), optional
             Source window of each row: rows cut from the same window fall in the same random
             half, so no row is scored by Gaussians fitted on its own source.
+        recordings : ndarray, shape (n,), optional
+            Recording of each row. A class seen in two or more recordings has its recordings
+            (not its windows) split into the halves, so its held-out scores are those of a run
+            the class Gaussians have not seen: on real terrain one run differs from another
+            more than windows of one run do, and the law of known scores must cover that.
         """
         self._check_params()
         rng = as_generator(self.random_state)
@@ -282,10 +305,13 @@ class FeatureNovelty:
         n = F.shape[0]
         valid = np.ones(n) if valid is None else np.asarray(valid, dtype=float)
         groups = np.arange(n) if groups is None else np.asarray(groups)
-        if valid.shape != (n,) or groups.shape != (n,):
-            raise ValueError(f"valid and groups must have shape ({n},), got {valid.shape} and {groups.shape}")
+        recordings = np.zeros(n, dtype=int) if recordings is None else np.asarray(recordings)
+        if valid.shape != (n,) or groups.shape != (n,) or recordings.shape != (n,):
+            raise ValueError(f"valid, groups and recordings must have shape ({n},), got "
+                             f"{valid.shape}, {groups.shape} and {recordings.shape}")
         ok = np.isfinite(F).all(axis=1)
-        F, y, valid, groups = F[ok], np.asarray(y)[ok], valid[ok], groups[ok]
+        F, y, valid = F[ok], np.asarray(y)[ok], valid[ok]
+        groups, recordings = groups[ok], recordings[ok]
         full = valid >= _FULL
         self.classes_ = np.unique(y[full])
         if self.classes_.size < 2:
@@ -293,7 +319,8 @@ class FeatureNovelty:
         self.scaler_ = StandardScaler().fit(F[full])
         Z = self.scaler_.transform(F)
         self.gaussians_ = _class_gaussians(Z[full], y[full], self.classes_, self.ridge)
-        scores, nearest = self._held_out_scores(Z, y, full, groups, rng)
+        halves = _halves(y, groups, recordings, rng)
+        scores, nearest = self._held_out_scores(Z, y, full, halves)
         self._fit_score_laws(scores, nearest, valid, rng)
         return self
 
@@ -305,12 +332,10 @@ class FeatureNovelty:
         if not isinstance(self.per_class, (bool, np.bool_)):
             raise ValueError(f"per_class must be True or False, got {self.per_class!r}")
 
-    def _held_out_scores(self, Z: np.ndarray, y: np.ndarray, full: np.ndarray, groups: np.ndarray,
-                         rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    def _held_out_scores(self, Z: np.ndarray, y: np.ndarray, full: np.ndarray,
+                         halves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Scores (n,) and nearest classes (n,) of every row by Gaussians fitted on the other
-        random half of the source windows (in-sample where a half lacks a class)."""
-        _, group_idx = np.unique(groups, return_inverse=True)
-        halves = (rng.random(int(group_idx.max()) + 1) < 0.5)[group_idx]
+        half (`halves`, bool (n,)) of the rows (in-sample where a half lacks a class)."""
         scores = np.full(len(y), np.nan)
         nearest = np.zeros(len(y), dtype=int)
         for part in (halves, ~halves):
@@ -484,13 +509,22 @@ class SensorModel:
                 return F
         return spectral_features(X, n_bands=8)
 
-    def fit(self, X: Any, y: Any) -> "SensorModel":
+    def fit(self, X: Any, y: Any, *, recordings: Any = None) -> "SensorModel":
+        """Fit on windows `X` (n, n_channels, length) with labels `y` (n,).
+
+        `recordings` (n,), optional, says which recording each window comes from: the novelty
+        law of known terrain is then calibrated on windows scored by class models fitted on
+        other recordings (see `FeatureNovelty.fit`), as a new run of a known terrain is.
+        """
         X = check_panel(X, allow_nan=True)
         y = check_labels(y, X.shape[0])
+        rec = np.zeros(len(y), dtype=int) if recordings is None else np.asarray(recordings)
+        if rec.shape != (len(y),):
+            raise ValueError(f"recordings must have shape ({len(y)},), got {rec.shape}")
         keep = valid_fraction(X) >= self.min_valid
         if not keep.any():
             raise ValueError("no training window has enough valid samples")
-        raw, y = X[keep], y[keep]  # with its lost samples, for the novelty levels
+        raw, y, rec = X[keep], y[keep], rec[keep]  # with lost samples, for the novelty levels
         X = fill_gaps(raw)
         rng = as_generator(self.random_state)
         self.classifier_ = clone(self.classifier)
@@ -507,6 +541,7 @@ class SensorModel:
             # a training window's level is its valid fraction before filling: a window that
             # lost samples (cut bumps, dropout) carries splices, so it belongs to a lower level
             F, v, groups, labels = [self._features(X)], [valid_fraction(raw)], [np.arange(len(y))], [y]
+            recs = [rec]
             # the same windows with gaps cut into them, to calibrate partly lost windows
             sub = np.sort(cut_rng.choice(len(y), min(len(y), self.novelty_calibration_windows),
                                          replace=False))
@@ -516,10 +551,12 @@ class SensorModel:
                 v.append(valid_fraction(Xc))
                 groups.append(sub)
                 labels.append(y[sub])
+                recs.append(rec[sub])
             kw = {} if self.look_alike is None else {"look_alike": float(self.look_alike)}
             self.novelty_ = FeatureNovelty(random_state=nov_rng, **kw).fit(
                 np.concatenate(F), np.concatenate(labels), valid=np.concatenate(v),
-                groups=np.concatenate(groups))
+                groups=np.concatenate(groups),
+                recordings=None if recordings is None else np.concatenate(recs))
         return self
 
     def proba(self, X: Any) -> tuple[np.ndarray, np.ndarray]:

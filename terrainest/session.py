@@ -23,7 +23,7 @@ from terrainest.filters.fuse import FusionFilter, FusionParams, WindowMeasuremen
 from terrainest.filters.hmm import sticky_transition_matrix
 from terrainest.filters.properties import PropertyFilter
 from terrainest.frontend import BlockStream
-from terrainest.training import refit_front_ends
+from terrainest.training import refit_front_ends, with_created
 
 __all__ = ["Session", "Stream", "property_measurement"]
 
@@ -92,6 +92,7 @@ class Session:
                                      new_entry_weight=est.new_entry_weight)
         return FusionParams(transition=A, new_terrain=est.new_terrain, floor=est.floor,
                             weights=dict(est.fusion_weights_),
+                            solo_weights=dict(est.solo_weights_),
                             look_priors={s: fe.look_prior() for s, fe in self.front_ends.items()},
                             look_mix=est.look_mix, look_memory=float(est.look_memory),
                             novelty_min_reliability=NOVELTY_MIN_RELIABILITY)
@@ -154,7 +155,7 @@ class Session:
         return out
 
     def _class_count(self, name: str) -> int:
-        return int(min(np.sum(y == name) for _, y in self.train.values()))
+        return int(min(np.sum(y == name) for _, y, _ in self.train.values()))
 
     # -- created classes ----------------------------------------------------------------------
     def _take(self, proposal: Proposal) -> dict[str, Any]:
@@ -181,8 +182,7 @@ class Session:
         for s in est.sensor_names_:
             Xb = windows.get(s)
             if Xb is not None and Xb.size:
-                X, y = self.train[s]
-                self.train[s] = (np.concatenate([X, Xb]), np.concatenate([y, np.full(len(Xb), name)]))
+                self.train[s] = with_created(self.train[s], Xb, name)
                 old = record["windows"].get(s)
                 record["windows"][s] = Xb if old is None else np.concatenate([old, Xb])
         self.front_ends = refit_front_ends(est, self.front_ends, self.train, self.classes, self.rng)

@@ -79,9 +79,10 @@ def training_windows(recs: Sequence[Recording], window: float,
     return np.concatenate(Xs), np.concatenate(ys).astype(str), np.concatenate(keys).astype(np.int64)
 
 
-def balanced(X: np.ndarray, y: np.ndarray, max_per_class: int,
-             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """At most `max_per_class` windows of every class (a seeded subsample, in time order)."""
+def balanced(X: np.ndarray, y: np.ndarray, groups: np.ndarray, max_per_class: int,
+             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """At most `max_per_class` windows of every class (a seeded subsample, in time order),
+    with their labels and recordings (`groups`)."""
     keep = []
     for k in np.unique(y):
         idx = np.flatnonzero(y == k)
@@ -89,15 +90,28 @@ def balanced(X: np.ndarray, y: np.ndarray, max_per_class: int,
             idx = np.sort(rng.choice(idx, max_per_class, replace=False))
         keep.append(idx)
     keep = np.concatenate(keep)
-    return X[keep], y[keep]
+    return X[keep], y[keep], groups[keep]
 
 
-def fit_sensor_model(spec: Any, X: np.ndarray, y: np.ndarray, *, novelty: bool,
-                     look_alike: float | None, rng: np.random.Generator) -> SensorModel:
-    """A `SensorModel` around a fresh copy of the unfitted classifier `spec`."""
+def with_created(train: tuple[np.ndarray, np.ndarray, np.ndarray], Xb: np.ndarray,
+                 name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Training windows, labels and recordings `train` with the windows `Xb` of a created class
+    `name` appended; all of a created class's windows count as one recording of its own."""
+    X, y, groups = train
+    old = groups[y == name]
+    g = old[0] if old.size else (groups.max() + 1 if groups.size else 0)
+    return (np.concatenate([X, Xb]), np.concatenate([y, np.full(len(Xb), name)]),
+            np.concatenate([groups, np.full(len(Xb), g, dtype=groups.dtype)]))
+
+
+def fit_sensor_model(spec: Any, X: np.ndarray, y: np.ndarray, groups: np.ndarray, *,
+                     novelty: bool, look_alike: float | None,
+                     rng: np.random.Generator) -> SensorModel:
+    """A `SensorModel` around a fresh copy of the unfitted classifier `spec`, fitted on windows
+    `X` with labels `y` from recordings `groups` (the novelty law is calibrated across them)."""
     model = SensorModel(spec, novelty=novelty, look_alike=look_alike,
                         random_state=int(rng.integers(2**31)))
-    return model.fit(X, y)
+    return model.fit(X, y, recordings=groups)
 
 
 def shared_classes(panels: Mapping[str, tuple]) -> tuple[str, ...]:
@@ -117,7 +131,7 @@ def shared_classes(panels: Mapping[str, tuple]) -> tuple[str, ...]:
 
 def refit_front_ends(est: Any, front_ends: Mapping[str, Any], train: Mapping[str, tuple],
                      classes: Sequence[str], rng: np.random.Generator) -> dict[str, Any]:
-    """Every sensor's front end with a model refitted on `train` (sensor -> (X, y)), for the
+    """Every sensor's front end with a model refitted on `train` (sensor -> (X, y, groups)), for the
     classes `classes` (known and created): balanced, then fitted, sensor by sensor."""
     specs = est.sensor_specs(est.sensor_names_)
     out = dict(front_ends)
@@ -164,12 +178,17 @@ def _fixed_weights(given: Mapping[str, float], sensors: Sequence[str]) -> dict[s
 def learn_fusion(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes: Sequence[str], *,
                  fusion: "str | Mapping[str, float]", n_folds: int, floor: float,
                  expected_duration: float, hop: float,
-                 rng: np.random.Generator) -> tuple[dict[str, float], dict | None]:
+                 rng: np.random.Generator) -> tuple[dict[str, float], dict[str, float], dict | None]:
     """Fusion weights per sensor and the filter's check of them (see the module docstring).
 
     Returns
     -------
     weights : dict of str -> float
+        The exponent of each sensor's likelihood when the sensors are fused.
+    solo : dict of str -> float
+        The exponent of each sensor's likelihood when it is the only one with a measurement
+        (the other sensors lost, or a run without them): the weight learnt for it alone, which
+        differs from its fused weight (a sensor the others make redundant gets 0 there).
     check : dict or None
         ``filtered_accuracy`` of the fused weights and of every sensor alone on the courses,
         the kind of folds (``folds``), the window count (``courses_windows``) and what was kept
@@ -177,30 +196,31 @@ def learn_fusion(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes:
     """
     sensors = list(panels)
     if isinstance(fusion, Mapping):
-        return _fixed_weights(fusion, sensors), None
+        weights = _fixed_weights(fusion, sensors)
+        return weights, dict(weights), None
     if fusion != "auto":
         raise ValueError(f"fusion_weights must be 'auto' or a dict, got {fusion!r}")
     oof, labels, kinds = _out_of_fold(specs, panels, classes, n_folds, rng)
     common = set.intersection(*(set(d) for d in oof.values())) if oof else set()
     if len(common) < 20:
-        return {s: 1.0 for s in sensors}, None
+        return {s: 1.0 for s in sensors}, {s: 1.0 for s in sensors}, None
     keys = np.array(sorted(common))
     y = np.array([list(classes).index(labels[tuple(k)]) for k in keys])
     L = {s: np.nan_to_num(floor_loglik(np.array([oof[s][tuple(k)] for k in keys]), floor))
          for s in sensors}
     weights = fusion_weights(L, y)
+    solo = {s: fusion_weights({s: L[s]}, y)[s] for s in sensors}
     if len(sensors) < 2 or np.unique(y).size < 2:
-        return weights, None
+        return weights, solo, None
     idx = course_indices(keys, y, step_ms=1000.0 * hop, mean_windows=expected_duration / hop,
                          n_windows=min(10 * len(y), 50000), random_state=rng)
     candidates = {"fused": weights}
     for s in sensors:  # each sensor alone, with the weight it would get alone
-        alone = fusion_weights({s: L[s]}, y)[s]
-        candidates[s] = {t: (alone if t == s else 0.0) for t in sensors}
+        candidates[s] = {t: (solo[s] if t == s else 0.0) for t in sensors}
     acc = {name: filtered_accuracy(L, y, w, idx, expected_duration=expected_duration, dt=hop)
            for name, w in candidates.items()}
     best = max(sensors, key=lambda s: acc[s])
     chosen = best if acc[best] > acc["fused"] else "fused"
     check = {"folds": " and ".join(sorted(kinds)), "filtered_accuracy": acc, "chosen": chosen,
              "courses_windows": int(idx.size)}
-    return candidates[chosen], check
+    return candidates[chosen], solo, check

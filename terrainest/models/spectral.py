@@ -33,7 +33,8 @@ def _fill_nan(X: np.ndarray) -> np.ndarray:
     return np.where(lost, mean, X)
 
 
-def spectral_features(X: Any, *, n_bands: int = 24, correlations: bool = True) -> np.ndarray:
+def spectral_features(X: Any, *, n_bands: int = 24, correlations: bool = True,
+                      moments: bool = True) -> np.ndarray:
     """Band powers, means, spreads and cross-correlations of each window.
 
     Parameters
@@ -45,6 +46,9 @@ def spectral_features(X: Any, *, n_bands: int = 24, correlations: bool = True) -
         Nyquist frequency (fewer when the window is short).
     correlations : bool
         Whether to append the ``n_channels (n_channels - 1) / 2`` correlation coefficients.
+    moments : bool
+        Whether to append each channel's mean and log standard deviation (without them and
+        the correlations: log band powers only, the plain baseline of the ``logs`` protocol).
 
     Returns
     -------
@@ -67,7 +71,9 @@ def spectral_features(X: Any, *, n_bands: int = 24, correlations: bool = True) -
     bands = np.add.reduceat(spec, edges[:-1], axis=2)[:, :, : edges.size - 1]
     bands = bands / np.diff(edges)[None, None, :]
     std = Xc.std(axis=2)
-    parts = [np.log(bands + 1e-12).reshape(n, -1), mean, np.log(std + 1e-12)]
+    parts = [np.log(bands + 1e-12).reshape(n, -1)]
+    if moments:
+        parts += [mean, np.log(std + 1e-12)]
     if correlations and c > 1:
         cov = np.einsum("nct,ndt->ncd", Xc, Xc) / length
         sd = np.sqrt(np.einsum("ncc->nc", cov))
@@ -87,6 +93,8 @@ class SpectralFeatureClassifier(ClassifierMixin, BaseEstimator):
         Frequency bands per channel (see `spectral_features`).
     correlations : bool
         Append inter-channel correlations.
+    moments : bool
+        Append each channel's mean and log standard deviation.
     C : float
         Inverse L2 regularisation strength of the logistic regression.
     max_iter : int
@@ -102,18 +110,20 @@ class SpectralFeatureClassifier(ClassifierMixin, BaseEstimator):
         Fraction of training windows per class (to turn posteriors into likelihoods).
     """
 
-    _SAVED = ("n_bands", "correlations", "C", "max_iter", "classes_", "n_channels_", "length_",
-              "scaler_", "readout_", "class_prior_")
+    _SAVED = ("n_bands", "correlations", "moments", "C", "max_iter", "classes_", "n_channels_",
+              "length_", "scaler_", "readout_", "class_prior_")
 
-    def __init__(self, *, n_bands: int = 24, correlations: bool = True, C: float = 0.1,
-                 max_iter: int = 3000) -> None:
+    def __init__(self, *, n_bands: int = 24, correlations: bool = True, moments: bool = True,
+                 C: float = 0.1, max_iter: int = 3000) -> None:
         self.n_bands = n_bands
         self.correlations = correlations
+        self.moments = moments
         self.C = C
         self.max_iter = max_iter
 
     def _features(self, X: Any) -> np.ndarray:
-        return spectral_features(X, n_bands=self.n_bands, correlations=self.correlations)
+        return spectral_features(X, n_bands=self.n_bands, correlations=self.correlations,
+                                 moments=self.moments)
 
     def fit(self, X: Any, y: Any) -> "SpectralFeatureClassifier":
         """Fit on windows `X` (n_windows, n_channels, length) with terrain labels `y`."""

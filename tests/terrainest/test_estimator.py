@@ -335,6 +335,10 @@ def test_fusion_check_drops_a_sensor_that_is_wrong_about_whole_runs():
     acc = check["filtered_accuracy"]
     assert acc["fused"] < acc["s1"] and check["chosen"] == "s1"
     assert est.fusion_weights_["s2"] == 0.0 and est.fusion_weights_["s1"] > 0.0
+    # alone, each sensor keeps the weight learnt for it alone (a run without s1 still uses s2)
+    assert est.solo_weights_["s1"] == est.fusion_weights_["s1"]
+    only_s2 = est.run({"s2": synth([("a", 15.0)], 9)})
+    assert only_s2.reliability["s2"].max() == est.solo_weights_["s2"] > 0.0
     # a course on which s2 shows the wrong terrain throughout: s2 is not listened to
     course = [("a", 15.0), ("b", 15.0)]
     shown = synth([(wrong[k], d) for k, d in course], 7)

@@ -1,0 +1,153 @@
+"""The ``logs`` protocol: stratified run splits, the band-power baseline, the report, the CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from terrainest.borealtc import default_borealtc_dir
+from terrainest.cli import main
+from terrainest.evaluation import logs
+from terrainest.evaluation.baseline import BandPowerHMMBaseline
+from terrainest.logfolder import load_log_folder
+from terrainest.recording import Recording
+
+#: AR(1) pole of each terrain's vibration: the terrains differ in their spectra.
+POLE = {"grass": 0.3, "sand": 0.75, "gravel": 0.92}
+RATE = {"imu": 50.0, "pro": 10.0}
+
+
+def _signal(terrain, n, channels, rng, run_gain):
+    x = lfilter([1.0], [1.0, -POLE[terrain]], rng.normal(size=(n, channels)), axis=0)
+    return run_gain * x / np.sqrt(1.0 / (1.0 - POLE[terrain] ** 2))
+
+
+def _write(path, t, X, names):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rows = np.column_stack([t, X])
+    np.savetxt(path, rows, delimiter=",", header=",".join(["time", *names]), comments="", fmt="%.6f")
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    """Three terrains x three runs of 30 s, sensors imu (2 channels, 50 Hz) and pro (1, 10 Hz);
+    every run has its own gain (run-to-run variation)."""
+    rng = np.random.default_rng(0)
+    root = tmp_path_factory.mktemp("logs")
+    for terrain in POLE:
+        for run in range(3):
+            gain = rng.uniform(0.8, 1.25)
+            for sensor, names in (("imu", ["ax", "ay"]), ("pro", ["cur"])):
+                n = int(30 * RATE[sensor])
+                t = np.arange(n) / RATE[sensor]
+                _write(root / terrain / f"{sensor}_{run:02d}.csv", t,
+                       _signal(terrain, n, len(names), rng, gain), names)
+    return root
+
+
+def test_split_runs_is_stratified_and_keeps_one_run_terrains_for_training():
+    terrains = ["a"] * 10 + ["b"] * 3 + ["c"]
+    train, test = logs.split_runs(terrains, 0.7, np.random.default_rng(1))
+    assert sorted(train + test) == list(range(14)) and not set(train) & set(test)
+    assert sum(terrains[i] == "a" for i in test) == 3
+    assert sum(terrains[i] == "b" for i in test) == 1
+    assert all(terrains[i] != "c" for i in test)
+    again = logs.split_runs(terrains, 0.7, np.random.default_rng(1))
+    assert again == (train, test)
+
+
+def test_baseline_filters_better_than_its_single_windows(folder):
+    logs_ = load_log_folder(folder)
+    train = [r for r in logs_.runs if r.key != "02"]
+    base = BandPowerHMMBaseline(window=1.5).fit(logs_.recordings(train))
+    assert list(base.classes_) == sorted(POLE)
+    window, filtered = [], []
+    for r in logs_.runs:
+        if r.key == "02":
+            out = base.run(logs_.course(r))
+            assert out["filtered"].shape == out["window"].shape
+            np.testing.assert_allclose(out["filtered"].sum(axis=1), 1.0)
+            window.append(base.classes_[np.argmax(out["window"], axis=1)] == out["truth"])
+            filtered.append(base.classes_[np.argmax(out["filtered"], axis=1)] == out["truth"])
+    assert np.concatenate(filtered).mean() >= np.concatenate(window).mean()
+    assert np.concatenate(filtered).mean() > 0.9
+
+
+def test_baseline_refuses_sensors_with_different_terrains():
+    rng = np.random.default_rng(0)
+    t = np.arange(300) / 50.0
+
+    def rec(terrain):
+        return Recording(t=t, signals=rng.normal(size=(300, 1)), labels=np.full(300, terrain),
+                         sample_rate=50.0, channels=("x",))
+
+    with pytest.raises(ValueError, match="different terrains"):
+        BandPowerHMMBaseline().fit({"a": [rec("sand"), rec("grass")],
+                                    "b": [rec("sand"), rec("gravel")]})
+
+
+KEYS = ("fused_filtered", "fused_window", "baseline_filtered", "baseline_window", "called_new",
+        "created_classes", "fit_s", "run_s")
+
+
+def test_protocol_reports_every_figure_and_does_not_depend_on_workers(folder):
+    one = logs.run(data=folder, splits=2, seed=3)
+    for key in KEYS:
+        assert set(one[key]) == {"mean", "std", "per_split"} and len(one[key]["per_split"]) == 2
+    for key in ("fused_filtered", "fused_window", "baseline_filtered", "called_new"):
+        assert all(0.0 <= v <= 1.0 for v in one[key]["per_split"])
+    assert set(one["per_sensor"]) == {"imu", "pro"}
+    assert one["fused_filtered"]["mean"] > 0.8  # three clearly different spectra
+    assert one["setup"]["terrains"] == sorted(POLE) and len(one["setup"]["test_runs"][0]) == 3
+    counts = np.array(one["confusion"]["counts"])
+    assert counts.shape == (3, 4) and counts.sum() > 0
+    two = logs.run(data=folder, splits=2, seed=3, workers=2)
+    for key in ("fused_filtered", "baseline_filtered", "called_new", "per_class_recall"):
+        assert json.dumps(two[key]) == json.dumps(one[key])
+    assert two["setup"] == one["setup"]
+
+
+def test_open_set_scores_each_left_out_terrain(folder):
+    out = logs.run(data=folder, splits=1, seed=0, open_set=True)
+    assert set(out["open_set_per_class"]) == set(POLE)
+    for key in ("open_set_new_recall", "open_set_false_new"):
+        v = out[key]["mean"]
+        assert 0.0 <= v <= 1.0 and not math.isnan(v)
+
+
+def test_protocol_refuses_a_folder_without_two_terrains_of_two_runs(folder, tmp_path):
+    rng = np.random.default_rng(0)
+    for terrain, runs in (("sand", 3), ("grass", 1)):
+        for run in range(runs):
+            t = np.arange(500) / 50.0
+            _write(tmp_path / terrain / f"{run:02d}.csv", t, rng.normal(size=(500, 1)), ["x"])
+    with pytest.raises(ValueError, match="two terrains with two or more runs"):
+        logs.run(data=tmp_path)
+    with pytest.raises(ValueError, match="splits"):
+        logs.run(data=folder, splits=0)
+    with pytest.raises(ValueError, match="workers"):
+        logs.run(data=folder, workers=0)
+
+
+def test_cli_runs_the_logs_protocol_and_refuses_its_options_elsewhere(folder, capsys):
+    assert main(["evaluate", "--protocol", "logs", "--data", str(folder), "--splits", "1",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["setup"]["splits"] == 1 and "baseline_filtered" in out
+    assert main(["evaluate", "--protocol", "seed-a", "--open-set"]) == 2
+    assert "does not take --open-set" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not default_borealtc_dir().is_dir(), reason="BorealTC data not present")
+def test_borealtc_through_the_folder_protocol():
+    """One BorealTC split through the folder protocol: every figure is there and sane."""
+    out = logs.run(data=default_borealtc_dir(), splits=1, seed=0)
+    assert out["setup"]["sensors"] == ["imu", "pro"]
+    assert out["setup"]["sample_rates"] == {"imu": 100.0, "pro": 6.5}
+    assert out["created_classes"]["mean"] == 0
+    assert out["fused_filtered"]["mean"] > 0.6 and out["baseline_filtered"]["mean"] > 0.6
