@@ -46,6 +46,8 @@ from filterpy.kalman import KalmanFilter
 from scipy import linalg, optimize, signal
 from scipy.stats import chi2
 
+from terrainest.filters.ar2_kernel import Order2Constants, run_order2, run_order2_batch
+
 __all__ = ["DisturbanceObserver", "DisturbanceFlags"]
 
 
@@ -446,7 +448,8 @@ class DisturbanceObserver:
         p = int(self.order)
         n = y.size
         if self.engine == "scalar" and p == 2:
-            return self._run_channel_order2(j, self._order2_constants(j), y, skip)
+            return run_order2(self._order2_constants(j), y - self.mean_[j], skip,
+                              **self._order2_options())
         kf = self._make_kf(j)
         if self.engine in ("numpy", "scalar"):
             kf = _LeanKalman(kf)
@@ -489,7 +492,11 @@ class DisturbanceObserver:
             bump[ext[ext < n]] = True
         return bump, nis, dist
 
-    def _order2_constants(self, j: int) -> tuple[float, ...]:
+    def _order2_options(self) -> dict:
+        return {"scale_memory": float(self.scale_memory), "adaptive": bool(self.adaptive),
+                "max_gated": int(self.max_gated), "bump_hold": int(self.bump_hold)}
+
+    def _order2_constants(self, j: int) -> Order2Constants:
         """Channel `j`'s order-2 filter as Python floats (F, Q, R, initial x and P, gate and
         its truncated-variance factor), built once per channel: they depend only on the
         fitted parameters, and a window-by-window pass would otherwise rebuild them (Lyapunov
@@ -500,79 +507,13 @@ class DisturbanceObserver:
             kf = self._make_kf(j)
             P = kf.P
             gate = float(self.gate_[j])
-            cache[key] = (float(kf.F[0, 0]), float(kf.F[0, 1]), float(kf.Q[0, 0]),
+            cache[key] = Order2Constants(float(kf.F[0, 0]), float(kf.F[0, 1]), float(kf.Q[0, 0]),
                         float(kf.Q[2, 2]), float(kf.R[0, 0]),
                         *(float(v) for v in kf.x[:, 0]),
                         float(P[0, 0]), float(P[0, 1]), float(P[0, 2]), float(P[1, 1]),
                         float(P[1, 2]), float(P[2, 2]),
                         gate, float(chi2.cdf(gate, 3) / chi2.cdf(gate, 1)))
         return cache[key]
-
-    def _run_channel_order2(self, j: int, constants: tuple[float, ...], y: np.ndarray,
-                            skip: np.ndarray):
-        """`_run_channel` for order 2 on Python floats: the same predict / gate / update
-        equations as `_LeanKalman` with the 3x3 algebra written out (F = [[a1, a2, 0],
-        [1, 0, 0], [0, 0, 1]], h = [1, 0, 1], Q = diag(q, 0, q_d))."""
-        n = y.size
-        (a1, a2, q, qd, r, x0, x1, x2, p00, p01, p02, p11, p12, p22, gate,
-         trunc) = constants
-        beta = 1.0 / float(self.scale_memory)
-        adaptive, max_gated = bool(self.adaptive), int(self.max_gated)
-        lam = 1.0
-        gated_run = 0
-        bump = np.zeros(n, dtype=bool)
-        nis = np.full(n, np.nan)
-        dist = np.empty(n)
-        yc = (y - self.mean_[j]).tolist()
-        sk = skip.tolist()
-        for t in range(n):
-            # predict: x = F x, P = F P F^T + Q
-            x0, x1 = a1 * x0 + a2 * x1, x0
-            f00 = a1 * p00 + a2 * p01
-            f01 = a1 * p01 + a2 * p11
-            f02 = a1 * p02 + a2 * p12
-            n00 = a1 * f00 + a2 * f01 + q
-            n01 = f00
-            n02 = f02
-            n11 = p00
-            n12 = p02
-            p00, p01, p02, p11, p12 = n00, n01, n02, n11, n12
-            p22 = p22 + qd
-            if sk[t]:
-                dist[t] = x2
-                continue
-            z = yc[t]
-            e = z - (x0 + x2)
-            S = p00 + 2.0 * p02 + p22 + r
-            raw = e * e / S
-            v = raw / lam
-            nis[t] = v
-            if v > gate:
-                bump[t] = True
-                if gated_run < max_gated:
-                    gated_run += 1
-                    dist[t] = x2 + e
-                    continue
-            else:
-                gated_run = 0
-            # update with h = [1, 0, 1]
-            h0, h1, h2 = p00 + p02, p01 + p12, p02 + p22
-            g = e / S
-            x0, x1, x2 = x0 + h0 * g, x1 + h1 * g, x2 + h2 * g
-            p00 -= h0 * h0 / S
-            p01 -= h0 * h1 / S
-            p02 -= h0 * h2 / S
-            p11 -= h1 * h1 / S
-            p12 -= h1 * h2 / S
-            p22 -= h2 * h2 / S
-            if adaptive:
-                lam = min(max((1.0 - beta) * lam + beta * raw / trunc, 1e-4), 1e4)
-            dist[t] = x2
-        if self.bump_hold and bump.any():
-            hits = np.flatnonzero(bump)
-            ext = (hits[:, None] + np.arange(1, int(self.bump_hold) + 1)[None, :]).ravel()
-            bump[ext[ext < n]] = True
-        return bump, nis, dist
 
     def flags(self, signals) -> DisturbanceFlags:
         """Per-sample bump, loss and stuck flags, NIS and disturbance estimate.
@@ -600,6 +541,56 @@ class DisturbanceObserver:
             bump[:, j] = b & ~skip
             nis[:, j], dist[:, j] = v, d
         return DisturbanceFlags(bump, lost, stuck, nis, dist)
+
+    def flags_batch(self, blocks, begin=None) -> DisturbanceFlags:
+        """`flags` of many streams of equal length at once, each observed on its own.
+
+        Parameters
+        ----------
+        blocks : array_like, shape (m, n_samples, n_channels)
+        begin : array_like of int, shape (m,), optional
+            Where each stream starts (default 0); the samples before are not observed.
+
+        Returns
+        -------
+        DisturbanceFlags
+            Each field of shape (m, n_samples, n_channels); row ``i`` from ``begin[i]`` on
+            equals ``flags(blocks[i, begin[i]:])`` (the order-2 scalar engine runs all rows in
+            one numpy pass).
+        """
+        self._check_fitted()
+        Y = np.asarray(blocks, dtype=float)
+        if Y.ndim != 3 or Y.shape[2] != self.n_channels_:
+            raise ValueError(f"blocks must have shape (m, n_samples, {self.n_channels_}), "
+                             f"got {np.shape(blocks)}")
+        m, n, c = Y.shape
+        begin = np.zeros(m, dtype=np.int64) if begin is None else np.asarray(begin, dtype=np.int64)
+        if begin.shape != (m,) or (begin < 0).any() or (begin > n).any():
+            raise ValueError(f"begin must hold {m} sample indices in [0, {n}]")
+        if not (self.engine == "scalar" and int(self.order) == 2):
+            return self._flags_rows(Y, begin)
+        lost = ~np.isfinite(Y)
+        stuck = np.zeros((m, n, c), dtype=bool)
+        for i in range(m):
+            for j in range(c):
+                stuck[i, begin[i]:, j] = _run_lengths(Y[i, begin[i]:, j]) >= self.stuck_length_[j]
+        skip = lost | stuck
+        ks = [self._order2_constants(j) for j in range(c)]
+        bump, nis, dist = run_order2_batch(ks, np.where(lost, 0.0, Y) - self.mean_, skip,
+                                           begin=begin, **self._order2_options())
+        return DisturbanceFlags(bump & ~skip, lost, stuck, nis, dist)
+
+    def _flags_rows(self, Y: np.ndarray, begin: np.ndarray) -> DisturbanceFlags:
+        """`flags_batch` row by row (the engines without a batched recursion)."""
+        m, n, c = Y.shape
+        out = DisturbanceFlags(np.zeros((m, n, c), dtype=bool), ~np.isfinite(Y),
+                               np.zeros((m, n, c), dtype=bool), np.full((m, n, c), np.nan),
+                               np.zeros((m, n, c)))
+        for i in range(m):
+            fl = self.flags(Y[i, begin[i]:])
+            for full, part in zip(out, fl):
+                full[i, begin[i]:] = part
+        return out
 
     def _reliability_from_counts(self, n_bad: np.ndarray, n_bump: np.ndarray, length: int) -> np.ndarray:
         r = 1.0 - (n_bad + self.bump_weight * n_bump) / float(length)

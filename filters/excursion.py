@@ -37,44 +37,53 @@ _MAD_TO_SD = 1.4826
 
 
 def _hold_last(y: np.ndarray) -> np.ndarray:
-    """Lost samples (NaN) replaced by the last valid one per channel (the first valid before any)."""
-    out = y.copy()
-    for j in range(y.shape[1]):
-        col = out[:, j]
-        ok = np.isfinite(col)
-        if ok.all():
-            continue
-        if not ok.any():
-            out[:, j] = 0.0
-            continue
-        idx = np.where(ok, np.arange(col.size), 0)
-        np.maximum.accumulate(idx, out=idx)
-        first = int(np.argmax(ok))
-        idx[:first] = first
-        out[:, j] = col[idx]
-    return out
+    """Lost samples (NaN) replaced by the last valid one per channel (the first valid before
+    any; 0 for a channel without one), along the time axis -2 of `y` (..., n, c)."""
+    ok = np.isfinite(y)
+    if ok.all():
+        return y.copy()
+    n = y.shape[-2]
+    t = np.arange(n).reshape((n, 1))
+    idx = np.maximum.accumulate(np.where(ok, t, 0), axis=-2)
+    first = np.where(ok.any(axis=-2, keepdims=True), np.argmax(ok, axis=-2)[..., None, :], 0)
+    idx = np.where(t < first, first, idx)
+    out = np.take_along_axis(y, idx, axis=-2)
+    return np.where(ok.any(axis=-2, keepdims=True), out, 0.0)
+
+
+_MEDIAN_BLOCK_BYTES = 1 << 20  # windows per median call: what stays in cache
 
 
 def _running_median(x: np.ndarray, size: int) -> np.ndarray:
-    """Centred running median over `size` (odd) samples per column, edges padded with the end
-    values; evaluated every ``size // 20`` samples and linearly interpolated in between (the
-    baseline and scale vary over seconds, so this loses nothing and is ~20x faster).
+    """Centred running median over `size` (odd) samples per column along the time axis -2 of
+    `x` (..., n, c), edges padded with the end values; evaluated every ``size // 20`` samples
+    and linearly interpolated in between (the baseline and scale vary over seconds, so this
+    loses nothing and is ~20x faster).
 
     Validated against `scipy.ndimage.median_filter` (``mode="nearest"``): equal at the
     evaluation points, within the local variation between them (tests)."""
-    n = x.shape[0]
+    lead = x.shape[:-2]
+    x3 = x.reshape((-1,) + x.shape[-2:])
+    m, n, c = x3.shape
     half = size // 2
     stride = max(1, size // 20)
     if n <= 4 * stride:  # too short to interpolate: every sample
         stride = 1
     centres = np.unique(np.append(np.arange(0, n, stride), n - 1))
-    padded = np.pad(x, ((half, half), (0, 0)), mode="edge")
-    windows = sliding_window_view(padded, size, axis=0)  # (n, c, size), a view
-    at = np.median(windows[centres], axis=-1)  # (m, c)
+    padded = np.pad(x3, ((0, 0), (half, half), (0, 0)), mode="edge")
+    windows = sliding_window_view(padded, size, axis=1)  # (m, n, c, size), a view
+    at = np.empty((m, centres.size, c))
+    chunk = max(1, _MEDIAN_BLOCK_BYTES // max(1, 8 * centres.size * c * size))
+    for i in range(0, m, chunk):
+        at[i:i + chunk] = np.median(windows[i:i + chunk, centres], axis=-1)
     if centres.size == n:
-        return at
-    idx = np.arange(n)
-    return np.stack([np.interp(idx, centres, at[:, j]) for j in range(x.shape[1])], axis=1)
+        return at.reshape(lead + (n, c))
+    # linear interpolation between the centres, as np.interp
+    t = np.arange(n)
+    j = np.clip(np.searchsorted(centres, t, side="right") - 1, 0, centres.size - 2)
+    frac = ((t - centres[j]) / (centres[j + 1] - centres[j]))[None, :, None]
+    out = at[:, j] + frac * (at[:, j + 1] - at[:, j])
+    return out.reshape(lead + (n, c))
 
 
 class ExcursionDetector:
@@ -199,13 +208,36 @@ class ExcursionDetector:
 
     def flags(self, signals) -> np.ndarray:
         """Time steps inside a bump (any channel out of a gate, extended), shape (n,) bool."""
-        e = self.excursions(signals)
+        if not hasattr(self, "upper_gate_"):
+            raise ValueError("this ExcursionDetector is not fitted; call fit(signals) first")
+        return self.flags_batch(self._check_signal(signals, self.n_channels_)[None])[0]
+
+    def flags_batch(self, blocks) -> np.ndarray:
+        """`flags` of many streams of equal length at once, shape (m, n) bool.
+
+        Parameters
+        ----------
+        blocks : array_like, shape (m, n_samples, n_channels)
+        """
+        if not hasattr(self, "upper_gate_"):
+            raise ValueError("this ExcursionDetector is not fitted; call fit(signals) first")
+        y = np.asarray(blocks, dtype=float)
+        if y.ndim != 3 or y.shape[2] != self.n_channels_ or y.shape[1] == 0:
+            raise ValueError(f"blocks must have shape (m, n_samples, {self.n_channels_}), "
+                             f"got {y.shape}")
+        if np.isinf(y).any():
+            raise ValueError("signals contain infinite values; mark lost samples NaN")
+        dev, sc = self._raw(y, self.scale_floor_)
+        e = np.where(np.isfinite(y), dev / sc, np.nan)
         with np.errstate(invalid="ignore"):
-            hit = ((e > self.upper_gate_) | (-e > self.lower_gate_)).any(axis=1)
+            hit = ((e > self.upper_gate_) | (-e > self.lower_gate_)).any(axis=2)
         out = hit.copy()
-        n = out.size
-        idx = np.flatnonzero(hit)
+        n = hit.shape[1]
         for d in range(-int(self.hold_before), int(self.hold_after) + 1):
-            if d:
-                out[np.clip(idx + d, 0, n - 1)] = True
+            if d > 0:
+                out[:, d:] |= hit[:, : n - d]
+                out[:, n - 1] |= hit[:, max(0, n - d):].any(axis=1)
+            elif d < 0:
+                out[:, : n + d] |= hit[:, -d:]
+                out[:, 0] |= hit[:, : min(n, -d)].any(axis=1)
         return out

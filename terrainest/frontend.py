@@ -25,7 +25,7 @@ import numpy as np
 from terrainest.filters.fuse import WindowMeasurement
 from terrainest.filters.looks import look_prior
 from terrainest.recording import Recording
-from terrainest.reliability import observed_reliability, observer_keys
+from terrainest.reliability import block_flags, first_recorded, observed_reliability, observer_keys
 
 __all__ = ["LEAD_IN", "SensorFrontEnd", "recording_blocks", "BlockStream", "bump_mask"]
 
@@ -52,14 +52,14 @@ def recording_blocks(rec: Recording, starts: np.ndarray, length: int, lead: int,
 
 
 def bump_mask(signals: np.ndarray, exciser: Any, pooled: Any = None,
-              pooled_flags: Any = None) -> np.ndarray:
+              pooled_flags: Any = None, excised: np.ndarray | None = None) -> np.ndarray:
     """Time steps of `signals` (n, c) to cut out as bumps, shape (n,) bool: those the
-    `exciser` flags and those the `pooled` observer flags as bumps (`pooled_flags`: its flags
-    over `signals` if computed already). None cut without an exciser."""
+    `exciser` flags (`excised`: its flags over `signals` if computed already) and those the
+    `pooled` observer flags as bumps (`pooled_flags`: likewise). None cut without an exciser."""
     bad = np.zeros(signals.shape[0], dtype=bool)
     if exciser is None:
         return bad
-    bad |= exciser.flags(signals)
+    bad |= exciser.flags(signals) if excised is None else excised
     if pooled_flags is None and pooled is not None:
         pooled_flags = pooled.flags(signals)
     if pooled_flags is not None:
@@ -155,22 +155,33 @@ class SensorFrontEnd:
         return look_prior(self.model.class_prior_[order], 1.0 if nov is None else nov.look_alike)
 
     # -- bumps ----------------------------------------------------------------------------------
-    def cut_mask(self, signals: np.ndarray, pooled_flags: Any = None) -> np.ndarray:
+    def cut_mask(self, signals: np.ndarray, pooled_flags: Any = None,
+                 excised: np.ndarray | None = None) -> np.ndarray:
         """`bump_mask` of `signals` (n, c) with this front end's exciser and pooled observer."""
-        return bump_mask(signals, self.exciser, self.observers.get(""), pooled_flags)
+        return bump_mask(signals, self.exciser, self.observers.get(""), pooled_flags, excised)
 
-    def _cut_block(self, block: np.ndarray) -> tuple[np.ndarray, Any]:
-        """(cut mask over the block, the pooled flags to reuse or None) for one (c, n) block."""
-        sig = block.T
-        cut = np.zeros(sig.shape[0], dtype=bool)
-        valid = ~np.isnan(sig).all(axis=1)  # before the recording began: all NaN
-        if self.exciser is None or not valid.any():
-            return cut, None
-        first = int(np.argmax(valid))
-        pooled = self.observers.get("")
-        fl = None if pooled is None else pooled.flags(sig[first:])
-        cut[first:] = self.cut_mask(sig[first:], fl)
-        return cut, (fl if first <= self.lead else None)
+    def _cuts(self, blocks: np.ndarray) -> tuple[np.ndarray, list[Any]]:
+        """Cut masks (n, T) of blocks (n, c, T) from each block's first recorded time step
+        (before it the recording had not begun), and the pooled observer's flags from there to
+        reuse (None where the block began after its lead-in)."""
+        n, _, T = blocks.shape
+        cuts = np.zeros((n, T), dtype=bool)
+        if self.exciser is None:
+            return cuts, [None] * n
+        sigs = blocks.transpose(0, 2, 1)
+        first = first_recorded(sigs)
+        observer = self.observers.get("")
+        flags = [None] * n if observer is None else block_flags(observer, sigs, first)
+        whole = np.flatnonzero(first == 0)
+        excised: list[Any] = [None] * n
+        if whole.size:
+            for i, f in zip(whole, self.exciser.flags_batch(sigs[whole])):
+                excised[i] = f
+        for i in np.flatnonzero((first > 0) & (first < T)):
+            excised[i] = self.exciser.flags(sigs[i, first[i]:])
+        for i in np.flatnonzero(first < T):
+            cuts[i, first[i]:] = self.cut_mask(sigs[i, first[i]:], flags[i], excised[i])
+        return cuts, [f if s <= self.lead else None for f, s in zip(flags, first)]
 
     # -- measuring ------------------------------------------------------------------------------
     def measure(self, blocks: np.ndarray, t: np.ndarray) -> tuple[list[WindowMeasurement], np.ndarray]:
@@ -190,10 +201,7 @@ class SensorFrontEnd:
             The windows as measured (bumps cut out, NaN).
         """
         n = blocks.shape[0]
-        cuts = np.zeros((n, blocks.shape[2]), dtype=bool)
-        pooled: list[Any] = [None] * n
-        for i in range(n):
-            cuts[i], pooled[i] = self._cut_block(blocks[i])
+        cuts, pooled = self._cuts(blocks)
         if self.ahead:  # the samples after the window served the cuts only
             stop = self.lead + self.length
             blocks, cuts = blocks[:, :, :stop], cuts[:, :stop]

@@ -16,7 +16,8 @@ import numpy as np
 
 from terrainest.filters.disturbance import DisturbanceObserver
 
-__all__ = ["observer_signals", "observer_keys", "window_reliability", "observed_reliability"]
+__all__ = ["observer_signals", "observer_keys", "window_reliability", "observed_reliability",
+           "first_recorded", "block_flags"]
 
 
 def observer_signals(signals: list[np.ndarray], budget: int = 30000) -> list[np.ndarray]:
@@ -45,6 +46,26 @@ def window_reliability(obs: DisturbanceObserver, fl: Any, a: np.ndarray, b: np.n
     return r.min(axis=1) if obs.channel_reduce == "min" else r.mean(axis=1)
 
 
+def first_recorded(sigs: np.ndarray) -> np.ndarray:
+    """Index of the first time step of each block (m, n, c) with a recorded sample on some
+    channel (n where none has), shape (m,)."""
+    valid = ~np.isnan(sigs).all(axis=2)
+    return np.where(valid.any(axis=1), np.argmax(valid, axis=1), sigs.shape[1])
+
+
+def block_flags(obs: DisturbanceObserver, sigs: np.ndarray, starts: np.ndarray) -> list[Any]:
+    """``obs.flags(sigs[i, starts[i]:])`` for every block (None where ``starts[i]`` is the
+    block's length), computed in one `DisturbanceObserver.flags_batch` pass."""
+    out: list[Any] = [None] * sigs.shape[0]
+    if sigs.shape[0] == 0:
+        return out
+    fl = obs.flags_batch(sigs, begin=np.minimum(starts, sigs.shape[1]))
+    for i, s in enumerate(starts):
+        if s < sigs.shape[1]:
+            out[i] = type(fl)(*(f[i, s:] for f in fl))
+    return out
+
+
 def observed_reliability(observers: Mapping[str, DisturbanceObserver], keys: Sequence[str],
                          extended: np.ndarray, length: int, cuts: np.ndarray | None = None,
                          pooled: Sequence[Any] | None = None) -> np.ndarray:
@@ -54,21 +75,25 @@ def observed_reliability(observers: Mapping[str, DisturbanceObserver], keys: Seq
     count (the lead-in lets the observers' filters settle); `cuts` (n, lead + length) marks the
     time steps cut out as bumps; `pooled` (n,) holds the pooled observer's flags over each
     window from its first recorded sample, when computed already."""
-    n = extended.shape[0]
+    n, _, total = extended.shape
+    sigs = extended.transpose(0, 2, 1)
+    # skip the lead-in before the recording began (never into the window itself)
+    starts = np.minimum(first_recorded(sigs), total - length)
+    flags = {}
+    for key in dict.fromkeys(keys):
+        todo = np.array([not (key == "" and pooled is not None and pooled[i] is not None)
+                         for i in range(n)], dtype=bool)
+        fl = block_flags(observers[key], sigs[todo], starts[todo]) if todo.any() else []
+        merged = [None if key != "" or pooled is None else pooled[i] for i in range(n)]
+        for i, f in zip(np.flatnonzero(todo), fl):
+            merged[i] = f
+        flags[key] = merged
     out = np.ones((n, len(keys)))
     for i in range(n):
-        sig = extended[i].T
-        start = 0
-        while start < sig.shape[0] - length and np.isnan(sig[start]).all():
-            start += 1  # lead-in before the recording began
-        sig = sig[start:]
-        cut = None if cuts is None else cuts[i, start:]
-        a, b = np.array([sig.shape[0] - length]), np.array([sig.shape[0]])
-        cols = {}
-        for key in dict.fromkeys(keys):
-            obs = observers[key]
-            fl = pooled[i] if key == "" and pooled is not None else None
-            fl = obs.flags(sig) if fl is None else fl
-            cols[key] = window_reliability(obs, fl, a, b, length, cut)[0]
+        s = int(starts[i])
+        cut = None if cuts is None else cuts[i, s:]
+        a, b = np.array([total - s - length]), np.array([total - s])
+        cols = {key: window_reliability(observers[key], flags[key][i], a, b, length, cut)[0]
+                for key in flags}
         out[i] = [cols[k] for k in keys]
     return out

@@ -197,3 +197,40 @@ def test_scalar_engine_equals_numpy_engine():
     np.testing.assert_allclose(a.nis, b.nis, rtol=1e-10, atol=1e-10, equal_nan=True)
     np.testing.assert_allclose(a.disturbance, b.disturbance, rtol=1e-10, atol=1e-10)
     assert a.bump[3000:3010].all()
+
+
+@pytest.mark.parametrize("engine", ["scalar", "numpy"])
+def test_flags_batch_equals_flags_of_every_block(engine):
+    """Many blocks in one pass give exactly each block's own flags (bumps, gaps, stuck runs)."""
+    rng = np.random.default_rng(12)
+    n = 6000
+    y = np.zeros((n, 3))
+    e = rng.normal(size=(n, 3))
+    for t in range(2, n):
+        y[t] = 1.2 * y[t - 1] - 0.5 * y[t - 2] + e[t]
+    obs = DisturbanceObserver(engine=engine).fit([y[:2500]])
+    y[3000:3010] += 25.0
+    y[3500:3560, 1] = np.nan
+    y[4200:4300, 2] = y[4200, 2]  # stuck
+    y[5000:5040, 0] += 8.0 * np.arange(40)  # a ramp the gate lets through after max_gated
+    starts = np.arange(2600, n - 400, 37)
+    blocks = np.stack([y[s:s + 400] for s in starts])
+    batch = obs.flags_batch(blocks)
+    for i, s in enumerate(starts):
+        one = obs.flags(y[s:s + 400])
+        for name in ("bump", "lost", "stuck"):
+            np.testing.assert_array_equal(getattr(batch, name)[i], getattr(one, name))
+        np.testing.assert_array_equal(batch.nis[i], one.nis)
+        np.testing.assert_array_equal(batch.disturbance[i], one.disturbance)
+    assert batch.bump.any() and batch.stuck.any() and batch.lost.any()
+    # blocks that begin later (a recording starting inside the block)
+    begin = (np.arange(starts.size) * 7) % 120
+    late = obs.flags_batch(blocks, begin=begin)
+    for i, s in enumerate(starts):
+        one = obs.flags(y[s + begin[i]:s + 400])
+        for name in one._fields:
+            np.testing.assert_array_equal(getattr(late, name)[i, begin[i]:], getattr(one, name))
+    with pytest.raises(ValueError, match="blocks must have shape"):
+        obs.flags_batch(y[:400])
+    with pytest.raises(ValueError, match="begin"):
+        obs.flags_batch(blocks, begin=np.full(starts.size, 401))

@@ -108,3 +108,26 @@ def test_running_median_agrees_with_scipy_median_filter():
     assert np.max(np.abs(got - ref)[inner]) < 0.2 * np.std(x)
     short = x[:7]
     np.testing.assert_allclose(_running_median(short, 201), median_filter(short, size=(201, 1), mode="nearest"))
+
+
+def test_flags_batch_equals_flags_of_every_block():
+    rng = np.random.default_rng(8)
+    y = rng.normal(size=(4000, 3))
+    det = ExcursionDetector().fit(y[:2000])
+    y[2500:2504] += 30.0
+    y[3000:3100, 1] = np.nan
+    starts = np.arange(2000, 3400, 41)
+    blocks = np.stack([y[s:s + 600] for s in starts])
+    batch = det.flags_batch(blocks)
+    assert batch.shape == (starts.size, 600) and batch.any()
+    for i, s in enumerate(starts):
+        # the gate's hits extended hold_before back and hold_after forward, clipped to the block
+        e = det.excursions(y[s:s + 600])
+        with np.errstate(invalid="ignore"):
+            hits = np.flatnonzero(((e > det.upper_gate_) | (-e > det.lower_gate_)).any(axis=1))
+        ref = np.zeros(600, dtype=bool)
+        for d in range(-det.hold_before, det.hold_after + 1):
+            ref[np.clip(hits + d, 0, 599)] = True
+        np.testing.assert_array_equal(batch[i], ref)
+    with pytest.raises(ValueError, match="blocks must have shape"):
+        det.flags_batch(y[:600])
