@@ -57,6 +57,15 @@ def _hold(bump: np.ndarray, hold: int, axis: int) -> np.ndarray:
     return out
 
 
+def _predict(a1, a2, q, qd, x0, x1, p00, p01, p02, p11, p12, p22):
+    """One prediction ``x = F x``, ``P = F P F^T + Q`` (floats or arrays alike): the new
+    ``x0, x1, p00, p01, p02, p11, p12, p22`` (``x2`` is unchanged)."""
+    f00 = a1 * p00 + a2 * p01
+    f01 = a1 * p01 + a2 * p11
+    f02 = a1 * p02 + a2 * p12
+    return a1 * x0 + a2 * x1, x0, a1 * f00 + a2 * f01 + q, f00, f02, p00, p02, p22 + qd
+
+
 def run_order2(k: Order2Constants, y: np.ndarray, skip: np.ndarray, *, scale_memory: float,
                adaptive: bool, max_gated: int, bump_hold: int):
     """The recursion over one channel: `y` (n,) mean-removed samples, `skip` (n,) samples to
@@ -76,13 +85,8 @@ def run_order2(k: Order2Constants, y: np.ndarray, skip: np.ndarray, *, scale_mem
     yc = y.tolist()
     sk = skip.tolist()
     for t in range(n):
-        # predict: x = F x, P = F P F^T + Q
-        x0, x1 = a1 * x0 + a2 * x1, x0
-        f00 = a1 * p00 + a2 * p01
-        f01 = a1 * p01 + a2 * p11
-        f02 = a1 * p02 + a2 * p12
-        p00, p01, p02, p11, p12 = a1 * f00 + a2 * f01 + q, f00, f02, p00, p02
-        p22 = p22 + qd
+        x0, x1, p00, p01, p02, p11, p12, p22 = _predict(a1, a2, q, qd, x0, x1, p00, p01, p02,
+                                                        p11, p12, p22)
         if sk[t]:
             dist[t] = x2
             continue
@@ -140,12 +144,7 @@ def run_order2_batch(ks: Sequence[Order2Constants], Y: np.ndarray, skip: np.ndar
     dist = np.empty((m, n, c))
     for t in range(n):
         old = (x0, x1, p00, p01, p02, p11, p12, p22)
-        x0, x1 = a1 * x0 + a2 * x1, x0
-        f00 = a1 * p00 + a2 * p01
-        f01 = a1 * p01 + a2 * p11
-        f02 = a1 * p02 + a2 * p12
-        p00, p01, p02, p11, p12 = a1 * f00 + a2 * f01 + q, f00, f02, p00, p02
-        p22 = p22 + qd
+        x0, x1, p00, p01, p02, p11, p12, p22 = _predict(a1, a2, q, qd, *old)
         active = ~skip[:, t]
         if late:  # blocks not begun yet keep their initial state
             started = (t >= begin)[:, None]
