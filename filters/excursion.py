@@ -234,10 +234,11 @@ class ExcursionDetector:
         out = hit.copy()
         n = hit.shape[1]
         for d in range(-int(self.hold_before), int(self.hold_after) + 1):
+            k = max(0, n - abs(d))  # the hits that stay inside the block when moved by d
             if d > 0:
-                out[:, d:] |= hit[:, : n - d]
-                out[:, n - 1] |= hit[:, max(0, n - d):].any(axis=1)
+                out[:, d:] |= hit[:, :k]
+                out[:, n - 1] |= hit[:, k:].any(axis=1)  # moved past the end: the last step
             elif d < 0:
-                out[:, : n + d] |= hit[:, -d:]
-                out[:, 0] |= hit[:, : min(n, -d)].any(axis=1)
+                out[:, :k] |= hit[:, -d:]
+                out[:, 0] |= hit[:, : n - k].any(axis=1)  # moved before the start: the first
         return out

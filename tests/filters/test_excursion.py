@@ -131,3 +131,18 @@ def test_flags_batch_equals_flags_of_every_block():
         np.testing.assert_array_equal(batch[i], ref)
     with pytest.raises(ValueError, match="blocks must have shape"):
         det.flags_batch(y[:600])
+
+
+def test_flags_of_blocks_shorter_than_the_hold_extend_to_the_block_edges():
+    rng = np.random.default_rng(9)
+    det = ExcursionDetector(baseline_length=5).fit(rng.normal(size=(500, 1)))
+    for n in range(1, 12):
+        y = rng.normal(size=(n, 1))
+        y[n // 2] += 1e3  # one clear hit
+        e = det.excursions(y)
+        with np.errstate(invalid="ignore"):
+            hits = np.flatnonzero(((e > det.upper_gate_) | (-e > det.lower_gate_)).any(axis=1))
+        ref = np.zeros(n, dtype=bool)
+        for d in range(-det.hold_before, det.hold_after + 1):
+            ref[np.clip(hits + d, 0, n - 1)] = True
+        np.testing.assert_array_equal(det.flags(y), ref)
