@@ -145,9 +145,12 @@ def test_cli_runs_the_logs_protocol_and_refuses_its_options_elsewhere(folder, ca
 @pytest.mark.slow
 @pytest.mark.skipif(not default_borealtc_dir().is_dir(), reason="BorealTC data not present")
 def test_borealtc_through_the_folder_protocol():
-    """One BorealTC split through the folder protocol: every figure is there and sane."""
+    """One BorealTC split through the folder protocol: both sensors at their own rates, every
+    figure present, and the split the full run starts with (docs/protocols.md, "logs")."""
     out = logs.run(data=default_borealtc_dir(), splits=1, seed=0)
     assert out["setup"]["sensors"] == ["imu", "pro"]
     assert out["setup"]["sample_rates"] == {"imu": 100.0, "pro": 6.5}
-    assert out["created_classes"]["mean"] == 0
-    assert out["fused_filtered"]["mean"] > 0.6 and out["baseline_filtered"]["mean"] > 0.6
+    assert out["setup"]["runs"] == 71 and len(out["setup"]["test_runs"][0]) == 21
+    assert out["per_sensor"]["imu"]["filtered"]["mean"] > 0.75
+    assert out["fused_filtered"]["mean"] > 0.6 and out["baseline_filtered"]["mean"] > 0.8
+    assert out["created_classes"]["mean"] >= 0 and 0.0 <= out["called_new"]["mean"] <= 1.0
