@@ -151,7 +151,7 @@ def _score_baseline(train: Mapping[str, list], courses: list[Mapping[str, Any]],
         out = base.run(course)
         lab = out["truth"] != ""
         truth = out["truth"][lab]
-        window.append(base.classes_[np.nanargmax(np.nan_to_num(out["window"][lab], nan=-1), axis=1)] == truth)
+        window.append(base.classes_[np.argmax(np.nan_to_num(out["window"][lab], nan=-1.0), axis=1)] == truth)
         filtered.append(base.classes_[np.argmax(out["filtered"][lab], axis=1)] == truth)
     return {"filtered": _pooled(filtered), "window": _pooled(window)}
 
