@@ -6,7 +6,8 @@ Pure functions over arrays, used by `terrainest.TerrainEstimator.fit`:
   (held-out windows then come from runs the models never saw, as in use), else contiguous time
   blocks of every recording;
 - `fusion_weights`: the per-sensor tempering exponents that minimise the log loss of the fused
-  per-window posterior (coordinate descent over a grid);
+  posterior (coordinate descent over a grid): of the terrain filter's posterior along
+  courses of held-out windows when courses are given, else of the per-window posterior;
 - `course_indices` and `filtered_accuracy`: random courses spliced from stretches of held-out
   windows, and the accuracy of the terrain filter over them; a per-window criterion cannot see
   errors that persist along a run (a motor-current model that is wrong about a whole run is
@@ -70,9 +71,57 @@ def _fused(L: Mapping[str, np.ndarray], weights: Mapping[str, float]) -> np.ndar
     return sum(weights[s] * L[s] for s in L)
 
 
+def _window_log_loss(tot: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Mean log loss of ``softmax(tot)`` per candidate: `tot` (G, n, K) -> (G,)."""
+    tot = tot - tot.max(axis=2, keepdims=True)
+    logp = tot - np.log(np.exp(tot).sum(axis=2, keepdims=True))
+    return -logp[:, np.arange(len(y)), y].mean(axis=1)
+
+
+def filtered_log_loss(tot: np.ndarray, y: np.ndarray, transition: np.ndarray) -> np.ndarray:
+    """Mean log loss of the terrain filter's posterior along a course, per candidate.
+
+    The forward filter (from a uniform belief, predict then correct) runs over the course's
+    windows for all candidates at once.
+
+    Parameters
+    ----------
+    tot : ndarray, shape (G, T, K)
+        Finite log-likelihoods of the course's T windows under G candidates.
+    y : ndarray of int, shape (T,)
+        True class of every window.
+    transition : ndarray, shape (K, K)
+        Row-stochastic transition matrix.
+
+    Returns
+    -------
+    ndarray, shape (G,)
+        ``-mean_t log p(z_t = y_t | l_1..t)`` (nats).
+    """
+    G, T, K = tot.shape
+    lik = np.exp(tot - tot.max(axis=2, keepdims=True))  # each row's best entry is 1
+    p = np.full((G, K), 1.0 / K)
+    At = np.ascontiguousarray(transition)
+    loss = np.zeros(G)
+    for t in range(T):
+        p = (p @ At) * lik[:, t]
+        p /= p.sum(axis=1, keepdims=True)
+        loss -= np.log(np.maximum(p[:, y[t]], 1e-300))
+    return loss / T
+
+
 def fusion_weights(L: Mapping[str, np.ndarray], y: np.ndarray,
-                   grid: Sequence[float] = WEIGHT_GRID, sweeps: int = 3) -> dict[str, float]:
-    """Per-sensor exponents minimising the log loss of ``softmax(sum_s w_s L_s)``.
+                   grid: Sequence[float] = WEIGHT_GRID, sweeps: int = 3, *,
+                   course: np.ndarray | None = None,
+                   transition: np.ndarray | None = None) -> dict[str, float]:
+    """Per-sensor exponents minimising the log loss of the fused posterior.
+
+    Without `course`, of the per-window posterior ``softmax(sum_s w_s L_s)``. With `course`
+    (window indices, `course_indices`) and `transition`, of the terrain filter's posterior
+    along the course, fed ``sum_s w_s L_s``: a sensor whose errors persist along a run (every
+    window of a run it gets wrong) is over-counted by the filter when it is weighted for single
+    windows, and this is the weight under which the filter's confidence matches its accuracy
+    on held-out runs.
 
     Parameters
     ----------
@@ -80,6 +129,13 @@ def fusion_weights(L: Mapping[str, np.ndarray], y: np.ndarray,
         Every sensor's held-out (floored, finite) class log-likelihoods of the same windows.
     y : ndarray of int, shape (n,)
         True class index of every window.
+    grid : sequence of float
+        Exponents tried per sensor.
+    sweeps : int
+        Rounds of coordinate descent.
+    course : ndarray of int, shape (T,), optional
+    transition : ndarray, shape (K, K), optional
+        Needed with `course`.
 
     Returns
     -------
@@ -87,17 +143,21 @@ def fusion_weights(L: Mapping[str, np.ndarray], y: np.ndarray,
         Never all zero (then every sensor gets 1).
     """
     y = np.asarray(y)
-
-    def loss(weights: Mapping[str, float]) -> float:
-        tot = _fused(L, weights)
-        tot = tot - tot.max(axis=1, keepdims=True)
-        logp = tot - np.log(np.exp(tot).sum(axis=1, keepdims=True))
-        return float(-logp[np.arange(len(y)), y].mean())
-
+    if course is not None:
+        if transition is None:
+            raise ValueError("fusion_weights needs the transition matrix with a course")
+        course = np.asarray(course)
+        L = {s: v[course] for s, v in L.items()}
+        y = y[course]
+    grid = list(grid)
     weights = {s: 1.0 for s in L}
-    for _ in range(sweeps):  # coordinate descent over the grid
+    for _ in range(sweeps):  # coordinate descent over the grid, all grid values in one pass
         for s in L:
-            weights[s] = min(grid, key=lambda w: loss({**weights, s: w}))
+            rest = sum(weights[t] * L[t] for t in L if t != s)
+            tot = rest + np.asarray(grid)[:, None, None] * L[s][None]
+            loss = (_window_log_loss(tot, y) if course is None
+                    else filtered_log_loss(tot, y, transition))
+            weights[s] = grid[int(np.argmin(loss))]
     if all(w == 0 for w in weights.values()):
         weights = {s: 1.0 for s in L}
     return weights

@@ -2,11 +2,12 @@
 
 Fusion weights are tempering exponents per sensor, learnt from out-of-fold predictions (folds of
 whole recordings when there are enough, else contiguous time blocks: `terrainest.fusion`) as the
-exponents that minimise the log loss of the fused per-window posterior, so a miscalibrated or
-correlated sensor is discounted instead of multiplied in blindly. They are then checked by the
-filter itself over random courses spliced from held-out stretches: when one sensor alone is more
-accurate there than the fusion (its errors persist along runs, which the per-window loss cannot
-see), that sensor alone is used.
+exponents that minimise the log loss of the terrain filter's posterior along random courses
+spliced from held-out stretches. A per-window loss cannot see errors that persist along a run
+(a model that is wrong about a whole run is wrong in every one of its windows); weighted for
+single windows such a sensor is over-counted by the filter, which then locks onto a wrong
+terrain. The same courses then check the weights: when one sensor alone is more accurate there
+than the fusion, that sensor alone is used.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from threadpoolctl import threadpool_limits
 
 from terrainest.alignment import windows_at
 from terrainest.filters.disturbance import DisturbanceObserver
+from terrainest.filters.hmm import sticky_transition_matrix
 from terrainest.filters.likelihood import floor_loglik
 from terrainest.fusion import course_indices, filtered_accuracy, fold_ids, fusion_weights
 from terrainest.measurement import SensorModel
@@ -27,6 +29,9 @@ from terrainest.reliability import observer_signals
 
 __all__ = ["fit_observers", "training_windows", "balanced", "fit_sensor_model", "learn_fusion",
            "refit_front_ends", "shared_classes"]
+
+#: Windows of the held-out courses on which fusion weights are learnt and checked.
+COURSE_WINDOWS = 20000
 
 #: Samples of a terrain a recording must hold for that terrain to get its own observer.
 MIN_OBSERVER_SAMPLES = 200
@@ -208,12 +213,13 @@ def learn_fusion(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes:
     y = np.array([list(classes).index(labels[tuple(k)]) for k in keys])
     L = {s: np.nan_to_num(floor_loglik(np.array([oof[s][tuple(k)] for k in keys]), floor))
          for s in sensors}
-    weights = fusion_weights(L, y)
-    solo = {s: fusion_weights({s: L[s]}, y)[s] for s in sensors}
-    if len(sensors) < 2 or np.unique(y).size < 2:
-        return weights, solo, None
     idx = course_indices(keys, y, step_ms=1000.0 * hop, mean_windows=expected_duration / hop,
-                         n_windows=min(10 * len(y), 50000), random_state=rng)
+                         n_windows=min(10 * len(y), COURSE_WINDOWS), random_state=rng)
+    A = sticky_transition_matrix(len(classes), expected_duration=expected_duration, dt=hop)
+    weights = fusion_weights(L, y, course=idx, transition=A)
+    solo = {s: fusion_weights({s: L[s]}, y, course=idx, transition=A)[s] for s in sensors}
+    if len(sensors) < 2:
+        return weights, solo, None
     candidates = {"fused": weights}
     for s in sensors:  # each sensor alone, with the weight it would get alone
         candidates[s] = {t: (solo[s] if t == s else 0.0) for t in sensors}

@@ -313,11 +313,12 @@ def test_novelty_is_withheld_only_when_the_pooled_observer_finds_a_disturbance(f
     assert withheld < 0.5  # the "new" evidence was set to 0 before flooring
 
 
-def test_fusion_check_drops_a_sensor_that_is_wrong_about_whole_runs():
+def test_fusion_weights_discount_a_sensor_that_is_wrong_about_whole_runs():
     """s2 is sharp per window but shows another terrain for a whole run in a quarter of its
     recordings; s1 is noisy but right. Held out by whole recordings, s2's errors persist along
-    runs, where the filter cannot average them away: the check finds the fused filter less
-    accurate than s1 alone over courses of held-out stretches, and uses s1 alone."""
+    runs, where the filter cannot average them away: the weights, learnt on the filter's
+    posterior over courses of held-out stretches, count s2 for little, and the check finds the
+    fusion at least as accurate there as s1 alone."""
     wrong = {"a": "b", "b": "c", "c": "a"}
     recs = {"s1": [], "s2": []}
     for run in range(4):
@@ -333,18 +334,18 @@ def test_fusion_check_drops_a_sensor_that_is_wrong_about_whole_runs():
     check = est.fusion_check_
     assert check["folds"] == "recordings"
     acc = check["filtered_accuracy"]
-    assert acc["fused"] < acc["s1"] and check["chosen"] == "s1"
-    assert est.fusion_weights_["s2"] == 0.0 and est.fusion_weights_["s1"] > 0.0
+    assert acc["fused"] >= acc["s1"] > acc["s2"] and check["chosen"] == "fused"
+    assert est.fusion_weights_["s1"] == 1.0 and est.fusion_weights_["s2"] <= 0.35  # here 0.2
     # alone, each sensor keeps the weight learnt for it alone (a run without s1 still uses s2)
-    assert est.solo_weights_["s1"] == est.fusion_weights_["s1"]
+    assert 0.0 < est.solo_weights_["s2"] <= est.fusion_weights_["s2"]
     only_s2 = est.run({"s2": synth([("a", 15.0)], 9)})
-    assert only_s2.reliability["s2"].max() == est.solo_weights_["s2"] > 0.0
-    # a course on which s2 shows the wrong terrain throughout: s2 is not listened to
+    assert only_s2.reliability["s2"].max() == est.solo_weights_["s2"]
+    # a course on which s2 shows the wrong terrain throughout: s1 carries the belief
     course = [("a", 15.0), ("b", 15.0)]
     shown = synth([(wrong[k], d) for k, d in course], 7)
     trace = est.run({"s1": synth(course, 8, noise=2.0), "s2": shown})
-    alone = est.run({"s1": synth(course, 8, noise=2.0)})
-    np.testing.assert_allclose(trace.probs, alone.probs, atol=1e-12)
+    lab = trace.truth != ""
+    assert np.mean(trace.map[lab] == trace.truth[lab]) >= 0.9  # here 0.97 (s1 alone: 1.0)
 
 
 def test_look_mix_learns_a_new_terrain_that_looks_like_two_known_ones():

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from terrainest.fusion import course_indices, filtered_accuracy, fold_ids, fusion_weights
+from terrainest.filters.hmm import hmm_filter, sticky_transition_matrix
+from terrainest.fusion import (course_indices, filtered_accuracy, filtered_log_loss, fold_ids,
+                               fusion_weights)
 
 
 def _runs(seed=0, K=3, runs_per_class=10, n=40):
@@ -41,6 +43,33 @@ def test_persistent_errors_are_seen_by_the_filter_not_by_the_window_loss():
     fused = filtered_accuracy(L, y, w, idx, expected_duration=30.0, dt=1.5)
     a_alone = filtered_accuracy(L, y, alone, idx, expected_duration=30.0, dt=1.5)
     assert a_alone > fused + 0.01  # here 0.82 vs 0.80: b's wrong runs drag the fusion down
+
+
+def test_weights_learnt_on_courses_discount_the_sensor_whose_errors_persist():
+    keys, y, L = _runs()
+    idx = course_indices(keys, y, step_ms=1500, mean_windows=20, n_windows=4000,
+                         random_state=np.random.default_rng(1))
+    A = sticky_transition_matrix(3, expected_duration=30.0, dt=1.5)
+    per_window = fusion_weights(L, y)
+    on_courses = fusion_weights(L, y, course=idx, transition=A)
+    assert on_courses["b"] < per_window["b"]  # here 0.1 against 0.35
+    acc = {name: filtered_accuracy(L, y, w, idx, expected_duration=30.0, dt=1.5)
+           for name, w in (("window", per_window), ("courses", on_courses))}
+    assert acc["courses"] > acc["window"] + 0.01
+    with pytest.raises(ValueError, match="transition"):
+        fusion_weights(L, y, course=idx)
+
+
+def test_filtered_log_loss_is_the_hmm_filters():
+    rng = np.random.default_rng(4)
+    T, K = 300, 4
+    y = np.repeat(rng.integers(0, K, 10), 30)
+    tot = rng.normal(0, 1.5, (2, T, K)) + 1.0 * np.eye(K)[y][None]
+    A = sticky_transition_matrix(K, expected_duration=20.0, dt=1.0)
+    got = filtered_log_loss(tot, y, A)
+    for g in range(2):
+        P = hmm_filter(np.full(K, 1.0 / K), A, tot[g]).filtered_probs
+        assert got[g] == pytest.approx(-np.mean(np.log(P[np.arange(T), y])), rel=1e-10)
 
 
 def test_weights_drop_a_useless_sensor():
