@@ -67,3 +67,91 @@ def test_filter_rows_run_a_copy_of_the_estimator_per_condition_and_setup():
     assert rows[0]["accuracy"] == pytest.approx(3 / 5)
     assert rows[0]["false_alarm_rate"] == pytest.approx(2 / 5)
     assert "window_accuracy" not in rows[0] and rows[1]["window_accuracy"] == 1.0
+
+
+# -- the fitted estimator's cache -------------------------------------------------------------------
+def _small_estimator(**changes):
+    from terrainest.estimator import TerrainEstimator
+    from terrainest.models.spectral import SpectralFeatureClassifier
+
+    params = {"sensors": {"s1": SpectralFeatureClassifier(n_bands=8)}, "window": 1.0,
+              "expected_duration": 10.0, "auto_label": False, "random_state": 0, **changes}
+    return TerrainEstimator(**params)
+
+
+@pytest.fixture(scope="module")
+def small_data():
+    from synthetic import training  # tests/support
+
+    return {"s1": training(seconds=30.0)["s1"]}
+
+
+def _no_fit(monkeypatch):
+    from terrainest.estimator import TerrainEstimator
+
+    def refuse(self, recordings):
+        raise AssertionError("fit was called on a cache hit")
+
+    monkeypatch.setattr(TerrainEstimator, "fit", refuse)
+
+
+@pytest.fixture(scope="module")
+def base_fit(tmp_path_factory, small_data):
+    """(cache folder, the first `cached_fit` into it)."""
+    root = tmp_path_factory.mktemp("cache")
+    return root, demo.cached_fit(_small_estimator(), small_data, root=root)
+
+
+def test_the_fitted_estimator_is_cached_and_loaded_on_the_second_call(base_fit, small_data,
+                                                                       monkeypatch):
+    from synthetic import course_recordings
+
+    root, first = base_fit
+    assert not first.hit and first.path.is_file()
+    assert first.path.parent == root / "estimators" and first.path.suffix == ".npz"
+    with monkeypatch.context() as m:
+        _no_fit(m)
+        second = demo.cached_fit(_small_estimator(), small_data, root=root)
+    assert second.hit and second.path == first.path
+    assert second.estimator is not first.estimator
+    course = {"s1": course_recordings([("a", 6.0), ("b", 6.0)], 5)["s1"]}
+    np.testing.assert_array_equal(second.estimator.run(course).probs,
+                                  first.estimator.run(course).probs)
+
+
+def test_the_cache_misses_after_a_configuration_or_data_change(base_fit, small_data):
+    from terrainest.models.spectral import SpectralFeatureClassifier
+
+    root, base = base_fit
+    other_config = demo.cached_fit(_small_estimator(random_state=1), small_data, root=root)
+    assert not other_config.hit and other_config.path != base.path
+    nested = demo.cached_fit(_small_estimator(sensors={"s1": SpectralFeatureClassifier(n_bands=6)}),
+                             small_data, root=root)
+    assert not nested.hit and nested.path not in (base.path, other_config.path)
+    recs = list(small_data["s1"])
+    recs[0] = recs[0].replace(signals=recs[0].signals + 1e-9)  # one sample-level change
+    other_data = demo.cached_fit(_small_estimator(), {"s1": recs}, root=root)
+    assert not other_data.hit and other_data.path not in (base.path, other_config.path, nested.path)
+    assert demo.cached_fit(_small_estimator(), small_data, root=root).hit  # the first stays
+
+
+def test_the_key_covers_the_library_source_but_not_the_report_code(monkeypatch, small_data):
+    est = _small_estimator()
+    key = demo.estimator_key(est, small_data)
+    assert demo.estimator_key(_small_estimator(), small_data) == key
+    monkeypatch.setattr(demo, "library_source_digest", lambda: "another library")
+    assert demo.estimator_key(est, small_data) != key
+    assert {"demo.py", "plotting.py"} <= demo._NOT_FITTING
+
+
+def test_an_unreadable_cache_file_is_fitted_again_and_replaced(tmp_path, base_fit, small_data):
+    import shutil
+
+    path = tmp_path / "estimators" / base_fit[1].path.name
+    path.parent.mkdir()
+    shutil.copy(base_fit[1].path, path)
+    assert demo.cached_fit(_small_estimator(), small_data, root=tmp_path).hit
+    path.write_bytes(b"not a model file")
+    again = demo.cached_fit(_small_estimator(), small_data, root=tmp_path)
+    assert not again.hit and again.path == path
+    assert demo.cached_fit(_small_estimator(), small_data, root=tmp_path).hit
