@@ -211,10 +211,18 @@ class FeatureNovelty:
     class as often (its nearest class carries no evidence), so only ``f_k(s)`` enters. A
     terrain that varies a lot (grass) then does not widen the law by which a window near a
     uniform one (floor) is judged. A never-seen terrain either looks like a known one to this
-    sensor (probability `look_alike`: its score then follows the known law) or has a score
-    spread evenly over ``[0, width * median known score]``. Hence
+    sensor (probability `look_alike`: its score then follows the known law) or its score
+    follows the known law stretched by `width` (``f_new(s) = f_known(s / width) / width``: it
+    lies as far from the known classes as known windows do, `width` times farther). Hence
 
-    ``log p(x | new) - log p(x | known) = log(rho + (1 - rho) f_flat(s) / f_known(s))``,
+    ``log p(x | new) - log p(x | known) = log(rho + (1 - rho) f_new(s) / f_known(s))``.
+
+    The stretched law keeps the shape of the known one, so a typical known window is evidence
+    against "new" however widely the known scores spread. A fixed-width flat alternative is
+    not: across the runs of real terrain the known scores spread over an order of magnitude,
+    and a flat density up to twice their median exceeds the known density over most of that
+    spread, so that most windows of known terrain counted as evidence for "new"
+    (docs/defaults.md, "Novelty law").
 
     For a partly lost window (valid fraction ``v``) ``rho = 1 - (1 - look_alike) v``: the less
     of a window is left, the likelier a new terrain looks known in it, so its evidence either
@@ -227,8 +235,8 @@ class FeatureNovelty:
     Parameters
     ----------
     width : float
-        Range of the never-seen terrain's scores, in medians of the known scores (> 1). Smaller
-        is bolder: at 2, a score beyond about twice the known median already favours "new".
+        How much farther from the known classes a never-seen terrain's windows lie than known
+        windows do (the stretch of the known score law, > 1). Smaller is bolder.
     look_alike : float
         Probability that a never-seen terrain looks known to this sensor, in [0, 1).
     ridge : float
@@ -262,16 +270,14 @@ class FeatureNovelty:
         Held-out log-scores of known cut windows at every lower level (NaN-padded): their law
         is a Gaussian kernel density of the log-score with bandwidth ``cut_bandwidth_``.
     cut_bandwidth_ : ndarray, shape (m - 1,)
-    new_log_density_ : ndarray, shape (m,)
-        ``log f_flat`` at every level.
     """
 
     _SAVED = ("width", "look_alike", "ridge", "per_class", "random_state", "classes_",
               "scaler_", "gaussians_", "score_shape_", "score_scale_", "class_score_shape_",
               "class_score_scale_", "class_score_law_", "class_log_scores_", "class_bandwidth_",
-              "levels_", "new_log_density_", "cut_log_scores_", "cut_bandwidth_")
+              "levels_", "cut_log_scores_", "cut_bandwidth_")
 
-    def __init__(self, *, width: float = 2.0, look_alike: float = 0.5, ridge: float = 1e-3,
+    def __init__(self, *, width: float = 3.0, look_alike: float = 0.5, ridge: float = 1e-3,
                  per_class: bool = True, random_state: Any = None) -> None:
         self.width = width
         self.look_alike = look_alike
@@ -349,11 +355,11 @@ class FeatureNovelty:
 
     def _fit_score_laws(self, scores: np.ndarray, nearest: np.ndarray, valid: np.ndarray,
                         rng: np.random.Generator) -> None:
-        """The law of known scores at every level with at least 20 held-out scores, and the
-        never-seen terrain's flat density there (levels ascending, the whole-window law last)."""
+        """The law of known scores at every level with at least 20 held-out scores (levels
+        ascending, the whole-window law last)."""
         levels = [lv for lv in NOVELTY_LEVELS if lv < _FULL] + [_FULL]
         bins = np.searchsorted(levels, valid + 1e-9, side="right") - 1
-        dens, kept, cut_scores = [], [], []
+        kept, cut_scores = [], []
         for b, lv in enumerate(levels):
             sc = scores[(bins == b) & np.isfinite(scores)]
             if sc.size < 20:
@@ -365,13 +371,10 @@ class FeatureNovelty:
                 # some by orders of magnitude): a kernel density of their logarithm
                 sub = np.sort(rng.choice(sc, min(sc.size, _MAX_KDE_POINTS), replace=False))
                 cut_scores.append(np.log(np.maximum(sub, 1e-9)))
-            # the never-seen terrain: scores spread evenly up to `width` times the known median
-            dens.append(-float(np.log(self.width * np.median(sc))))
             kept.append(lv)
         if not kept or kept[-1] != _FULL:
             raise ValueError("the novelty model needs at least 20 whole known windows")
         self.levels_ = np.array(kept)
-        self.new_log_density_ = np.array(dens)
         self.cut_log_scores_ = np.full((len(cut_scores), _MAX_KDE_POINTS), np.nan)
         self.cut_bandwidth_ = np.zeros(len(cut_scores))
         for i, x in enumerate(cut_scores):
@@ -434,8 +437,8 @@ class FeatureNovelty:
 
         Computed on the score: ``log f_new(s) - log f_known(s)`` with `f_known` the fitted
         density of known windows' scores at the window's level of `valid` (default whole; by
-        nearest class with `per_class`) and `f_new` flat. Windows below the lowest level get
-        NaN (no evidence). `look_alike` overrides the fitted one (0: the evidence of a new
+        nearest class with `per_class`) and `f_new` that law stretched by `width`. Windows
+        below the lowest level get NaN (no evidence). `look_alike` overrides the fitted one (0: the evidence of a new
         terrain that looks like no known one, the look-alike chance then coming only from the
         window's lost samples)."""
         rho0 = self.look_alike if look_alike is None else look_alike
@@ -448,12 +451,12 @@ class FeatureNovelty:
         b = np.maximum(b, 0)
         with np.errstate(divide="ignore", invalid="ignore"):
             known = self._known_logpdf(s, b, nearest)
-            flat = self.new_log_density_[b] - known
+            ratio_new = self._known_logpdf(s / self.width, b, nearest) - np.log(self.width) - known
             # a new terrain may look like a known one to this sensor (probability `look_alike`
             # for a whole window, growing to 1 as the window loses samples)
             rho = 1.0 - (1.0 - rho0) * np.clip(v, 0.0, 1.0)
             ratio = np.where(rho > 0, np.logaddexp(np.log(np.maximum(rho, 1e-300)),
-                                                   np.log1p(-rho) + flat), flat)
+                                                   np.log1p(-rho) + ratio_new), ratio_new)
         return np.where(np.isfinite(s) & ~low, ratio, np.nan)
 
 
