@@ -348,7 +348,7 @@ PROTOCOLS = {
 EVALUATE_OPTIONS = {"--seed": "seed", "--data": "data", "--model": "model", "--quick": "quick",
                     "--train-seconds": "train_seconds", "--train-recordings": "train_recordings",
                     "--config": "config", "--splits": "splits", "--open-set": "open_set",
-                    "--workers": "workers"}
+                    "--workers": "workers", "--scheduler": "scheduler"}
 
 
 def _protocol_kwargs(args: argparse.Namespace, run: Callable[..., Any]) -> dict[str, Any]:
@@ -595,6 +595,9 @@ def _add_evaluate(sub: Any) -> None:
                    help="also leave every terrain out in turn and score it as new (protocol logs)")
     p.add_argument("--workers", type=int, default=None,
                    help="processes over the splits (protocol logs; results do not depend on it)")
+    p.add_argument("--scheduler", default=None,
+                   help="Dask scheduler address (tcp://host:8786) or 'local' to run the splits on "
+                        "(protocol logs; needs terrainest[dask]; results do not depend on it)")
     p.add_argument("--model", help="a model file from `terrainest train` (--protocol model)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the protocol's, 0)")
     p.add_argument("--quick", action="store_true", help="a smaller, faster version")

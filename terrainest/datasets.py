@@ -39,6 +39,8 @@ __all__ = [
     "load_dataset",
     "cache_dir",
     "cached_dataset",
+    "dask_map",
+    "pool_context",
 ]
 
 RIGS: Mapping[str, str] = {
@@ -244,7 +246,18 @@ def _run_local(jobs: list[dict], out: Path, workers: int, progress: bool) -> lis
     return results
 
 
-def _run_dask(jobs: list[dict], out: Path, scheduler: str, progress: bool) -> list[dict]:
+def dask_map(func: Any, items: list, scheduler: str, **kwargs: Any) -> list:
+    """``[func(item, **kwargs) for item in items]`` on a Dask distributed cluster, in order.
+
+    Parameters
+    ----------
+    func : callable
+        A module-level function (the workers import it).
+    items : list
+    scheduler : str
+        A scheduler address (``tcp://host:8786``), or ``"local"`` for a local cluster of two
+        single-threaded worker processes that is closed afterwards.
+    """
     try:
         from distributed import Client, LocalCluster
     except ImportError:
@@ -259,13 +272,17 @@ def _run_dask(jobs: list[dict], out: Path, scheduler: str, progress: bool) -> li
     else:
         client = Client(scheduler)
     try:
-        futures = client.map(run_job, jobs, out_dir=str(out), pure=False)
+        futures = client.map(func, items, pure=False, **kwargs)
         results = client.gather(futures)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
     return list(results)
+
+
+def _run_dask(jobs: list[dict], out: Path, scheduler: str, progress: bool) -> list[dict]:
+    return dask_map(run_job, jobs, scheduler, out_dir=str(out))
 
 
 def generate_dataset(

@@ -8,10 +8,11 @@ hypothesis (the known classes, then ``"new"``):
   prior, `terrainest.filters.posterior_to_loglik`): a likelihood up to a factor common to all
   classes of that window;
 - ``"new"``: an absolute-scale log-likelihood ratio ``log p(x | new) / p(x | known)`` from a
-  density model of the window's features (`FeatureNovelty`): Gaussian class densities in a
-  reduced feature space, whose negative log mixture density is mapped to a log-odds by a
-  logistic calibration fitted on leave-one-class-out scores (each known class in turn plays the
-  never-seen terrain, as in seed B's Table I protocol).
+  density model of the window's features (`FeatureNovelty`): the window's score is its
+  distance to the nearest known class (Gaussian classes in a standardised feature space), the
+  known terrain's score law is fitted to held-out scores (held out by recording where a class
+  has several), and a never-seen terrain's law is that law stretched (it lies farther from
+  every class), mixed with the chance that it looks like a known class to this sensor.
 
 Windows with too few valid samples are reported as missing (all-NaN rows); partly lost windows
 are filled by repeating their valid samples (`fill_gaps`) before classification and their

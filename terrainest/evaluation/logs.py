@@ -225,10 +225,19 @@ def _summary(values: Sequence[float]) -> dict[str, Any]:
             "per_split": vals.round(4).tolist()}
 
 
-def _map_splits(jobs: list[tuple], workers: int, progress: bool) -> list[dict[str, Any]]:
-    """`run_split` over the jobs, in a process pool when ``workers > 1``; results in job order."""
-    from terrainest.datasets import pool_context
+def _run_job(job: tuple) -> dict[str, Any]:
+    """`run_split` of one job tuple (for Dask, which maps over single items)."""
+    return run_split(*job)
 
+
+def _map_splits(jobs: list[tuple], workers: int, progress: bool,
+                scheduler: str | None = None) -> list[dict[str, Any]]:
+    """`run_split` over the jobs: on a Dask cluster with `scheduler`, else in a process pool
+    when ``workers > 1``; results in job order."""
+    from terrainest.datasets import dask_map, pool_context
+
+    if scheduler is not None:
+        return dask_map(_run_job, jobs, scheduler)
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -291,7 +300,8 @@ def _aggregate(results: list[dict[str, Any]], open_set: bool) -> dict[str, Any]:
 
 def run(*, data: Any, config: Any = None, seed: int = 0, splits: int | None = None,
         train_fraction: float = 0.7, open_set: bool = False, workers: int = 1,
-        quick: bool = False, progress: bool = False) -> dict[str, Any]:
+        quick: bool = False, scheduler: str | None = None,
+        progress: bool = False) -> dict[str, Any]:
     """Evaluate the estimator's defaults and the baseline on a folder of labelled logs.
 
     Parameters
@@ -312,6 +322,9 @@ def run(*, data: Any, config: Any = None, seed: int = 0, splits: int | None = No
         Processes over the splits (results do not depend on it).
     quick : bool
         The first two splits of the full protocol.
+    scheduler : str, optional
+        Run the splits on a Dask distributed cluster at this address (``tcp://host:8786``), or
+        ``"local"`` for a local one (needs ``terrainest[dask]``); results do not depend on it.
     progress : bool
         A progress bar over the splits (tqdm, on standard error).
 
@@ -338,7 +351,7 @@ def run(*, data: Any, config: Any = None, seed: int = 0, splits: int | None = No
     for _ in range(splits):
         train, test = split_runs(terrains, train_fraction, rng)
         jobs.append((data, config, train, test, int(rng.integers(2**31)), open_set))
-    out = _aggregate(_map_splits(jobs, workers, progress), open_set)
+    out = _aggregate(_map_splits(jobs, workers, progress, scheduler), open_set)
     out["setup"] = {"data": str(data), "runs": len(folder.runs), "terrains": list(folder.terrains),
                     "sensors": list(folder.sensors), "sample_rates": dict(folder.sample_rates),
                     "splits": splits, "train_fraction": train_fraction, "seed": seed,

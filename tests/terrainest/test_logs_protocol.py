@@ -111,6 +111,15 @@ def test_protocol_reports_every_figure_and_does_not_depend_on_workers(folder):
     assert two["setup"] == one["setup"]
 
 
+@pytest.mark.slow
+def test_protocol_on_a_dask_cluster_gives_the_figures_of_one_process(folder):
+    pytest.importorskip("distributed")
+    one = logs.run(data=folder, splits=2, seed=5)
+    dask = logs.run(data=folder, splits=2, seed=5, scheduler="local")
+    for key in ("fused_filtered", "baseline_filtered", "called_new", "per_class_recall"):
+        assert json.dumps(dask[key]) == json.dumps(one[key])
+
+
 def test_open_set_scores_each_left_out_terrain(folder):
     out = logs.run(data=folder, splits=1, seed=0, open_set=True)
     assert set(out["open_set_per_class"]) == set(POLE)
