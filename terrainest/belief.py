@@ -73,7 +73,7 @@ class BeliefTrace:
         """Fraction of labelled, informed windows whose MAP equals the truth, skipping `settle`
         seconds after the start and after every true terrain switch (NaN when there is none:
         see `coverage`). With `known`, a window of a terrain outside `known` counts as correct
-        when the MAP is "new" or a created class."""
+        when the MAP is "new" or a created class (not when it is ``""``, no information)."""
         ok = self.correct(known=known)
         mask = self._scored(settle) & self._informed()
         return float(ok[mask].mean()) if mask.any() else float("nan")
@@ -89,7 +89,7 @@ class BeliefTrace:
             return self.map == self.truth
         known = set(known)
         novel_truth = np.array([t not in known for t in self.truth])
-        novel_map = np.array([m not in known for m in self.map])
+        novel_map = np.array([m not in known and m != "" for m in self.map])
         return np.where(novel_truth, novel_map, self.map == self.truth)
 
     def time_since_switch(self) -> np.ndarray:

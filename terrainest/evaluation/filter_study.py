@@ -49,14 +49,16 @@ TSS_BINS = (0.0, 1.5, 4.5, 12.0)
 
 
 def score_trace(trace: Any, known: Sequence[str], *, settle: float) -> dict[str, np.ndarray]:
-    """Per-window scoring arrays of one belief trace."""
+    """Per-window scoring arrays of one belief trace; a window without information (MAP
+    ``""``) is not a "new" call."""
     known = list(known)
     steady = trace.time_since_switch() >= settle
     novel_truth = np.array([t not in known for t in trace.truth])
     hyps = list(trace.hypotheses)
     target = np.array([hyps.index("new") if nt else hyps.index(t) for t, nt in zip(trace.truth, novel_truth)])
     return {"steady": steady, "novel": novel_truth, "correct": trace.correct(known=known),
-            "target": target, "called_new": np.array([m not in known for m in trace.map])}
+            "target": target,
+            "called_new": np.array([m not in known and m != "" for m in trace.map])}
 
 
 def window_calls(probs: np.ndarray, known: Sequence[str],

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from terrainest.evaluation import common
-from terrainest.evaluation.filter_study import run, window_hits
+from terrainest.belief import BeliefTrace
+from terrainest.evaluation.filter_study import run, score_trace, window_hits
 
 KNOWN = ["a", "b"]
 
@@ -26,6 +27,19 @@ def test_a_classifier_that_never_saw_a_window_scores_zero_over_every_window():
     probs = np.full((3, 2), np.nan)
     seen, every = window_hits(probs, np.array(["a", "b", "a"]), KNOWN, np.ones(3, dtype=bool))
     assert seen.size == 0 and every.size == 3 and not every.any()
+
+
+def test_a_window_without_information_is_neither_a_new_call_nor_a_correct_one():
+    t = np.arange(1.0, 5.0)
+    probs = np.array([[0.4, 0.3, 0.3], [0.1, 0.1, 0.8], [0.8, 0.1, 0.1], [0.4, 0.3, 0.3]])
+    trace = BeliefTrace(t=t, hypotheses=("a", "b", "new"), probs=probs,
+                        map=np.array(["", "new", "a", ""]), truth=np.array(["c", "c", "a", "a"]),
+                        sensor_probs={}, reliability={}, properties=np.full((4, 3), np.nan),
+                        properties_std=np.full((4, 3), np.nan),
+                        informed=np.array([False, True, True, False]))
+    sc = score_trace(trace, KNOWN, settle=0.0)
+    np.testing.assert_array_equal(sc["called_new"], [False, True, False, False])
+    np.testing.assert_array_equal(trace.correct(known=KNOWN), [False, True, True, False])
 
 
 class _Trained(Exception):
