@@ -9,13 +9,14 @@ import pytest
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.py"))
 
 
-def test_there_are_three_notebooks():
+def test_the_notebooks_are_there():
     names = {p.stem for p in NOTEBOOKS}
-    assert {"seed_a_reproduction", "seed_b_reproduction", "filter_analysis"} <= names
+    assert {"seed_a_reproduction", "seed_b_reproduction", "filter_analysis", "own_logs"} <= names
 
 
 #: Notebooks whose test mode takes minutes (fitting estimators over simulated courses): slow
-#: tests, which `.ci/run` runs too.
+#: tests, which `.ci/run` runs too. (`own_logs` stays in the default run: its test mode, a tiny
+#: folder cut from the BorealTC recordings in ../shared, takes about half a minute.)
 HEAVY = {"filter_analysis"}
 
 
