@@ -50,6 +50,10 @@ from terrainest.filters.ar2_kernel import Order2Constants, run_order2, run_order
 
 __all__ = ["DisturbanceObserver", "DisturbanceFlags"]
 
+#: Smallest innovation variance of the AR fit's starting point, relative to the channel's
+#: variance.
+_MIN_RELATIVE_VAR = 1e-6
+
 
 class DisturbanceFlags(NamedTuple):
     """Per-sample output of :meth:`DisturbanceObserver.flags` (all of shape (n, c)).
@@ -377,12 +381,15 @@ class DisturbanceObserver:
             if fin.size < min_len:
                 raise ValueError(f"channel {j} has fewer than {min_len} finite training samples")
             mean[j], std[j] = fin.mean(), fin.std()
-            if not std[j] > 0:
+            if not std[j] > 0 or np.ptp(fin) == 0:  # (one value; its std is rounding)
                 raise ValueError(f"channel {j} is constant in the training signal; cannot learn its dynamics")
             runs = [r - mean[j] for s in sigs for r in _finite_runs(s[:, j], min_len)]
             if not runs:
                 raise ValueError(f"channel {j} has no finite stretch of {min_len} samples")
             a0, var0 = _ar_least_squares(runs, p)
+            # a channel the AR model predicts exactly (held at one level in every run, at
+            # different levels across runs) still has a resolution: floor its innovations
+            var0 = max(var0, _MIN_RELATIVE_VAR * std[j] ** 2)
             if np.max(np.abs(np.linalg.eigvals(_companion(a0)))) >= 0.999:
                 a0 = a0 * 0.99 / np.max(np.abs(np.linalg.eigvals(_companion(a0))))
             theta0 = np.concatenate([a0, [math.log(0.9 * var0), math.log(0.1 * var0)]])

@@ -39,7 +39,8 @@ MIN_OBSERVER_SAMPLES = 200
 
 def fit_observers(recs: Sequence[Recording]) -> dict[str, DisturbanceObserver]:
     """A disturbance observer per known terrain (what is a bump on the floor is texture on
-    cobblestone) and a pooled one (key ``""``) for "new" and created classes."""
+    cobblestone) and a pooled one (key ``""``) for "new", created classes and terrains whose
+    recordings hold a channel constant."""
     def make(signals: list[np.ndarray], ml_fit: bool) -> DisturbanceObserver:
         # the observer's fit solves many tiny Riccati equations: BLAS threads only add overhead
         with threadpool_limits(limits=1):
@@ -54,7 +55,12 @@ def fit_observers(recs: Sequence[Recording]) -> dict[str, DisturbanceObserver]:
             if name != "" and mask.sum() >= MIN_OBSERVER_SAMPLES:
                 by_class.setdefault(str(name), []).append(r.signals[mask])
     for name, signals in by_class.items():
-        out[name] = make(signals, False)  # the learned gate does the calibrating
+        try:
+            out[name] = make(signals, False)  # the learned gate does the calibrating
+        except ValueError:
+            # a channel this terrain's recordings hold constant (a wheel speed driven at one
+            # speed) has no dynamics to learn: the pooled observer judges this terrain
+            continue
     return out
 
 

@@ -36,11 +36,24 @@ __all__ = ["run", "split_runs"]
 _FOLDERS: dict[tuple, Any] = {}
 
 
+def _fingerprint(data: Any) -> tuple:
+    """Every file under the folder with its size and modification time (a changed folder is
+    read again)."""
+    from pathlib import Path
+
+    root = Path(data)
+    if not root.is_dir():
+        return ()
+    return tuple(sorted((str(p.relative_to(root)), st.st_size, st.st_mtime_ns)
+                        for p in root.rglob("*") if p.is_file() for st in [p.stat()]))
+
+
 def _folder(data: Any, config: Any):
-    """The folder, read once per process (workers read it themselves)."""
+    """The folder, read once per process while its files are unchanged (workers read it
+    themselves)."""
     from terrainest.logfolder import load_log_folder
 
-    key = (str(data), repr(config))
+    key = (str(data), repr(config), _fingerprint(data))
     if key not in _FOLDERS:
         _FOLDERS.clear()
         _FOLDERS[key] = load_log_folder(data, config=config)

@@ -123,6 +123,17 @@ def test_disturbance_estimate_tracks_a_slow_offset(lean):
     assert fl.bump.mean() <= 0.01
 
 
+def test_a_channel_held_constant_in_every_run_at_different_levels_fits():
+    """Wheel speeds driven at one speed per run: each run is predicted exactly by the AR model,
+    yet the channel varies across runs; the observer fits and flags a step as a disturbance."""
+    runs = [np.full((400, 1), level) for level in (0.2, 0.5, 0.8)]
+    obs = DisturbanceObserver(ml_fit=False).fit(runs)
+    assert np.isfinite(obs.process_var_).all() and (obs.process_var_ > 0).all()
+    step = np.concatenate([np.full((300, 1), 0.5), np.full((300, 1), 0.9)])
+    fl = obs.flags(step)
+    assert not fl.bump[:290].any() and fl.bump[300:310].any()
+
+
 def test_errors_and_determinism(data):
     obs, train, test = data
     with pytest.raises(ValueError, match="not fitted"):

@@ -163,3 +163,15 @@ def test_borealtc_through_the_folder_protocol():
     assert out["per_sensor"]["imu"]["filtered"]["mean"] > 0.75
     assert out["fused_filtered"]["mean"] > 0.6 and out["baseline_filtered"]["mean"] > 0.8
     assert out["created_classes"]["mean"] >= 0 and 0.0 <= out["called_new"]["mean"] <= 1.0
+
+
+def test_a_changed_folder_is_read_again(folder, tmp_path):
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(folder, copy)
+    first = logs._folder(copy, None)
+    assert logs._folder(copy, None) is first  # unchanged: read once
+    shutil.rmtree(copy / "gravel")
+    again = logs._folder(copy, None)
+    assert again is not first and "gravel" not in again.terrains

@@ -1,0 +1,28 @@
+"""What `TerrainEstimator.fit` learns, tested as functions (terrainest.training)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from terrainest.recording import Recording
+from terrainest.training import fit_observers
+
+
+def _rec(signals, terrain):
+    n = signals.shape[0]
+    return Recording(t=np.arange(n) / 10.0, signals=signals, labels=np.full(n, terrain),
+                     sample_rate=10.0, channels=tuple(f"c{j}" for j in range(signals.shape[1])))
+
+
+def test_a_terrain_whose_recordings_hold_a_channel_constant_is_judged_by_the_pooled_observer():
+    """BorealTC's SANDY_LOAM/02 holds its wheel speeds at one value for the whole run (its
+    standard deviation is rounding, 2e-17): that terrain has no dynamics to learn there, and
+    the fit must not fail on it."""
+    rng = np.random.default_rng(0)
+    moving = [_rec(np.column_stack([rng.normal(size=400), 0.3 + 0.05 * rng.normal(size=400)]), "a")
+              for _ in range(2)]
+    held = _rec(np.column_stack([rng.normal(size=400), np.full(400, -0.05511811)]), "b")
+    assert np.std(held.signals[:, 1]) < 1e-15
+    observers = fit_observers(moving + [held])
+    assert set(observers) == {"", "a"}
+    assert np.isfinite(observers[""].process_var_).all()
