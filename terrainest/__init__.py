@@ -25,6 +25,7 @@ from terrainest.models import (
     estimate_properties,
 )
 from terrainest.estimator import BeliefTrace, TerrainEstimator
+from terrainest.training import TrainingDataWarning
 from terrainest.logfolder import LogFolder, load_log_folder
 from terrainest.resample import common_rate, resample
 from terrainest.models.contract import MeasurementModel, check_measurement_model
@@ -39,5 +40,5 @@ __all__ = [
     "SemiSupervisedTerrainClassifier", "estimate_properties", "estimate_physical_properties",
     "SpectralFeatureClassifier", "TerrainEstimator", "BeliefTrace", "save_model", "load_model",
     "load_log_folder", "LogFolder", "resample", "common_rate", "MeasurementModel",
-    "check_measurement_model", "__version__",
+    "check_measurement_model", "TrainingDataWarning", "__version__",
 ]

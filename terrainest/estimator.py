@@ -12,6 +12,7 @@ code). Neither changes the fitted estimator: classes created on the way come bac
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -27,9 +28,9 @@ from terrainest.filters.excursion import ExcursionDetector
 from terrainest.frontend import SensorFrontEnd, bump_mask, recording_blocks
 from terrainest.recording import Recording
 from terrainest.session import Session, Stream
-from terrainest.training import (balanced, fit_observers, fit_sensor_model, learn_fusion,
-                                 refit_front_ends, shared_classes, training_windows,
-                                 with_created)
+from terrainest.training import (TrainingDataWarning, balanced, data_warnings, fit_observers,
+                                 fit_sensor_model, learn_fusion, refit_front_ends,
+                                 shared_classes, training_windows, with_created)
 
 __all__ = ["TerrainEstimator", "BeliefTrace", "PROPERTY_NAMES", "DEFAULT_LOOK_ALIKE",
            "default_sensors", "default_sensor_model"]
@@ -216,6 +217,12 @@ class TerrainEstimator(BaseEstimator):
             weights then see the sensors' correlation). Give several recordings per terrain
             (other runs, days, patches of ground): the models then learn how a terrain varies
             between recordings, not one draw of it.
+
+        Warns
+        -----
+        TrainingDataWarning
+            For every sensor and terrain with fewer training windows than its models need, or
+            (with `new_terrain`) only one recording (`terrainest.training.data_warnings`).
         """
         check_estimator_params(self)
         specs = self.sensor_specs(list(recordings) if isinstance(recordings, Mapping) else ())
@@ -227,6 +234,9 @@ class TerrainEstimator(BaseEstimator):
         parts = {s: self._fit_front(s, list(recordings[s])) for s in self.sensor_names_}
         panels = {s: p[2] for s, p in parts.items()}
         self.classes_ = classes = shared_classes(panels)
+        for message in data_warnings(panels, window=self.window, hop=self.hop_seconds,
+                                     new_terrain=self.new_terrain):
+            warnings.warn(message, TrainingDataWarning, stacklevel=2)
         self.train_windows_ = {s: (X, y, keys[:, 0]) for s, (X, y, keys) in panels.items()}
         self.front_ends_ = {}
         for s in self.sensor_names_:

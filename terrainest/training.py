@@ -23,11 +23,12 @@ from terrainest.filters.disturbance import DisturbanceObserver
 from terrainest.filters.hmm import sticky_transition_matrix
 from terrainest.filters.likelihood import floor_loglik
 from terrainest.fusion import course_indices, filtered_accuracy, fold_ids, fusion_weights
-from terrainest.measurement import SensorModel
+from terrainest.measurement import MIN_CLASS_SCORES, SensorModel
 from terrainest.recording import Recording
 from terrainest.reliability import observer_signals
 
 __all__ = ["fit_observers", "training_windows", "balanced", "fit_sensor_model", "learn_fusion",
+           "data_warnings", "TrainingDataWarning",
            "refit_front_ends", "shared_classes"]
 
 #: Windows of the held-out courses on which fusion weights are learnt and checked.
@@ -113,6 +114,39 @@ def with_created(train: tuple[np.ndarray, np.ndarray, np.ndarray], Xb: np.ndarra
     g = old[0] if old.size else (groups.max() + 1 if groups.size else 0)
     return (np.concatenate([X, Xb]), np.concatenate([y, np.full(len(Xb), name)]),
             np.concatenate([groups, np.full(len(Xb), g, dtype=groups.dtype)]))
+
+
+class TrainingDataWarning(UserWarning):
+    """`TerrainEstimator.fit` was given too little training data for a model it learns."""
+
+
+def data_warnings(panels: Mapping[str, tuple], *, window: float, hop: float,
+                  new_terrain: bool) -> list[str]:
+    """What the training windows (sensor -> (X, y, keys)) are too few for, one message each.
+
+    - fewer than `MIN_CLASS_SCORES` windows of a terrain: the novelty model judges that
+      terrain's windows by the law pooled over all terrains, and a classifier learns little;
+    - one recording of a terrain (with a "new" hypothesis): its novelty law is calibrated
+      within that run, and a new run of the terrain, which differs from it more than two
+      stretches of one run do, may be called new.
+    """
+    def seconds(n: int) -> float:
+        return window + (n - 1) * hop
+
+    out = []
+    for s, (_, y, keys) in panels.items():
+        for k in sorted(set(y.tolist())):
+            sel = y == k
+            n = int(sel.sum())
+            if n < MIN_CLASS_SCORES:
+                out.append(f"sensor {s!r} has {n} training windows of terrain {k!r} (about "
+                           f"{seconds(n):.0f} s); its models need at least {MIN_CLASS_SCORES} "
+                           f"(about {seconds(MIN_CLASS_SCORES):.0f} s of labelled recording)")
+            if new_terrain and np.unique(keys[sel, 0]).size == 1:
+                out.append(f"sensor {s!r} has one recording of terrain {k!r}: the 'new terrain' "
+                           f"evidence is calibrated within that run, and a new run of {k!r} may "
+                           f"be called new; give two or more recordings per terrain")
+    return out
 
 
 def fit_sensor_model(spec: Any, X: np.ndarray, y: np.ndarray, groups: np.ndarray, *,

@@ -26,3 +26,23 @@ def test_a_terrain_whose_recordings_hold_a_channel_constant_is_judged_by_the_poo
     observers = fit_observers(moving + [held])
     assert set(observers) == {"", "a"}
     assert np.isfinite(observers[""].process_var_).all()
+
+
+def test_fit_warns_about_too_little_training_data():
+    """Ten seconds per terrain (12 windows) and one recording each: the novelty law and the
+    classifier cannot be learnt from that, and fit says so per sensor and terrain."""
+    import pytest
+
+    from terrainest.estimator import TerrainEstimator
+    from terrainest.models.spectral import SpectralFeatureClassifier
+    from terrainest.training import TrainingDataWarning
+
+    rng = np.random.default_rng(1)
+    recs = [_rec(rng.normal(scale=scale, size=(100, 2)), k) for k, scale in (("a", 1.0), ("b", 3.0))]
+    est = TerrainEstimator(sensors={"x": SpectralFeatureClassifier(n_bands=4)}, disturbance=False,
+                           excise=False, random_state=0)
+    with pytest.warns(TrainingDataWarning) as caught:
+        est.fit({"x": recs})
+    text = [str(w.message) for w in caught]
+    assert any("'a'" in t and "12 training windows" in t and "100" in t for t in text)
+    assert any("one recording of terrain 'b'" in t for t in text)
