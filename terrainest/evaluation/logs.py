@@ -14,8 +14,11 @@ is "new" or a created class, counts as wrong. ``called_new`` is the share of win
 terrains whose most probable hypothesis is "new" or a created class; ``created_classes`` the
 number of classes created over the test runs (each run starts from the fitted estimator);
 ``ece`` the top-label calibration error of the filtered posterior (known classes, the rest
-pooled). With ``open_set``, every terrain in turn is also left out of training, and the
-estimator's recall of "new" on it and false "new" on the others are reported.
+pooled). Runs missing a sensor's file are scored with the sensors they have; the fusion is
+compared with each sensor alone on the runs every sensor recorded (``fused_filtered_common``,
+``per_sensor`` -> sensor -> ``filtered_common``, ``fused_minus_best_sensor``). With
+``open_set``, every terrain in turn is also left out of training, and the estimator's recall
+of "new" on it and false "new" on the others are reported.
 
 Rerun: ``terrainest evaluate --protocol logs --data DIR [--config FILE] --seed 0 --json``.
 Figures and run times: ``docs/protocols.md``.
@@ -109,6 +112,8 @@ def _score_estimator(est: Any, courses: list[Mapping[str, Any]]) -> dict[str, An
 
     classes = [str(c) for c in est.classes_]
     hits, window_hits, new_calls, truths, maps, P, Y = [], [], [], [], [], [], []
+    every = set(est.sensor_names_)
+    common_hits = []  # on the runs every sensor recorded
     sensor_window: dict[str, list] = {s: [] for s in est.sensor_names_}
     created, t0 = 0, time.perf_counter()
     for course in courses:
@@ -116,6 +121,8 @@ def _score_estimator(est: Any, courses: list[Mapping[str, Any]]) -> dict[str, An
         lab = trace.truth != ""
         truth, mp = trace.truth[lab], trace.map[lab]
         hits.append(mp == truth)
+        if set(course) == every:
+            common_hits.append(mp == truth)
         truths.append(truth)
         maps.append(mp)
         new_calls.append(np.array([m not in classes and m != "" for m in mp]))
@@ -131,25 +138,44 @@ def _score_estimator(est: Any, courses: list[Mapping[str, Any]]) -> dict[str, An
     run_s = time.perf_counter() - t0
     P, Y = np.concatenate(P), np.concatenate(Y)
     return {"filtered": _pooled(hits), "window": _pooled(window_hits),
+            "filtered_common": _pooled(common_hits),
             "called_new": _pooled(new_calls), "created_classes": created,
             "ece": expected_calibration_error(P, Y), "run_s": run_s,
             "sensor_window": {s: _pooled(v) for s, v in sensor_window.items() if v},
             "truth": np.concatenate(truths), "map": np.concatenate(maps)}
 
 
-def _sensor_filtered(est: Any, courses: list[Mapping[str, Any]]) -> dict[str, float]:
-    """Filtered accuracy of each sensor alone (the fitted estimator run on that sensor only)."""
-    out = {}
+def _sensor_filtered(est: Any, courses: list[Mapping[str, Any]]) -> tuple[dict, dict]:
+    """Filtered accuracy of each sensor alone (the fitted estimator run on that sensor only):
+    over every run it recorded, and over the runs every sensor recorded (where the fusion's
+    figure compares with it)."""
+    out, common = {}, {}
+    every = set(est.sensor_names_)
     for s in est.sensor_names_:
-        hits = []
+        hits, hits_common = [], []
         for course in courses:
             if s in course:
                 trace = est.run({s: course[s]})
                 lab = trace.truth != ""
                 hits.append(trace.map[lab] == trace.truth[lab])
+                if set(course) == every:
+                    hits_common.append(hits[-1])
         if hits:
             out[s] = _pooled(hits)
-    return out
+        if hits_common:
+            common[s] = _pooled(hits_common)
+    return out, common
+
+
+def _sensor_figures(est: Any, courses: list[Mapping[str, Any]],
+                    scored: Mapping[str, Any]) -> dict[str, Any]:
+    """``sensor_filtered`` (every run a sensor recorded) and ``sensor_common`` (the runs every
+    sensor recorded) of `_sensor_filtered`; with one sensor, the fused figures."""
+    if len(est.sensor_names_) > 1:
+        every, common = _sensor_filtered(est, courses)
+        return {"sensor_filtered": every, "sensor_common": common}
+    s = est.sensor_names_[0]
+    return {"sensor_filtered": {s: scored["filtered"]}, "sensor_common": {s: scored["filtered"]}}
 
 
 def _score_baseline(train: Mapping[str, list], courses: list[Mapping[str, Any]],
@@ -219,8 +245,7 @@ def run_split(data: Any, config: Any, train: list[int], test: list[int], seed: i
     classes = [str(c) for c in est.classes_]
     truth, pred = scored.pop("truth"), scored.pop("map")
     out = {"fit_s": fit_s, **scored,
-           "sensor_filtered": (_sensor_filtered(est, courses) if len(est.sensor_names_) > 1
-                               else {est.sensor_names_[0]: scored["filtered"]}),
+           **_sensor_figures(est, courses, scored),
            "class_recall": {k: float(np.mean(pred[truth == k] == k)) for k in classes
                             if np.any(truth == k)},
            "confusion": _confusion(truth, pred, classes), "classes": classes,
@@ -279,17 +304,21 @@ def _map_splits(jobs: list[tuple], workers: int, progress: bool,
 def _aggregate(results: list[dict[str, Any]], open_set: bool) -> dict[str, Any]:
     sensors = sorted({s for r in results for s in r["sensor_filtered"]})
     fused = [r["filtered"] for r in results]
-    best = [max(r["sensor_filtered"].values()) for r in results]
+    best = [max(r["sensor_common"].values(), default=np.nan) for r in results]
+    fused_common = [r["filtered_common"] for r in results]
     out = {"fused_filtered": _summary(fused), "fused_window": _summary([r["window"] for r in results]),
            "baseline_filtered": _summary([r["baseline"]["filtered"] for r in results]),
            "baseline_window": _summary([r["baseline"]["window"] for r in results]),
-           "fused_minus_best_sensor": _summary(np.subtract(fused, best)),
+           "fused_filtered_common": _summary(fused_common),
+           "fused_minus_best_sensor": _summary(np.subtract(fused_common, best)),
            "called_new": _summary([r["called_new"] for r in results]),
            "created_classes": _summary([r["created_classes"] for r in results]),
            "ece": _summary([r["ece"] for r in results]),
            "fit_s": _summary([r["fit_s"] for r in results]),
            "run_s": _summary([r["run_s"] for r in results]),
            "per_sensor": {s: {"filtered": _summary([r["sensor_filtered"].get(s, np.nan) for r in results]),
+                              "filtered_common": _summary([r["sensor_common"].get(s, np.nan)
+                                                           for r in results]),
                               "window": _summary([r["sensor_window"].get(s, np.nan) for r in results])}
                           for s in sensors}}
     classes = results[0]["classes"]

@@ -101,6 +101,13 @@ def test_protocol_reports_every_figure_and_does_not_depend_on_workers(folder):
     for key in ("fused_filtered", "fused_window", "baseline_filtered", "called_new"):
         assert all(0.0 <= v <= 1.0 for v in one[key]["per_split"])
     assert set(one["per_sensor"]) == {"imu", "pro"}
+    assert set(one["per_sensor"]["imu"]) == {"filtered", "filtered_common", "window"}
+    # every run has both sensors here: the common runs are all of them
+    assert one["fused_filtered_common"] == one["fused_filtered"]
+    best = np.maximum(one["per_sensor"]["imu"]["filtered_common"]["per_split"],
+                      one["per_sensor"]["pro"]["filtered_common"]["per_split"])
+    np.testing.assert_allclose(one["fused_minus_best_sensor"]["per_split"],
+                               np.subtract(one["fused_filtered"]["per_split"], best), atol=2e-4)
     assert one["fused_filtered"]["mean"] > 0.8  # three clearly different spectra
     assert one["setup"]["terrains"] == sorted(POLE) and len(one["setup"]["test_runs"][0]) == 3
     counts = np.array(one["confusion"]["counts"])
