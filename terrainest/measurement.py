@@ -225,9 +225,9 @@ class FeatureNovelty:
     spread, so that most windows of known terrain counted as evidence for "new"
     (docs/defaults.md, "Novelty law").
 
-    For a partly lost window (valid fraction ``v``) ``rho = 1 - (1 - look_alike) v``: the less
-    of a window is left, the likelier a new terrain looks known in it, so its evidence either
-    way is weaker.
+    ``rho`` is `look_alike` whatever the window's valid fraction: a partly lost window's
+    evidence is weaker because its level's known law (fitted to known windows with as many
+    samples lost) is wider, and so is its stretch.
 
     The ratio is bounded below by ``log(rho)``: a sensor that cannot tell a new terrain from
     a known one does not veto the others, and one that sees a window far from every known class
@@ -278,7 +278,7 @@ class FeatureNovelty:
               "class_score_scale_", "class_score_law_", "class_log_scores_", "class_bandwidth_",
               "levels_", "cut_log_scores_", "cut_bandwidth_")
 
-    def __init__(self, *, width: float = 3.0, look_alike: float = 0.5, ridge: float = 1e-3,
+    def __init__(self, *, width: float = 5.0, look_alike: float = 0.5, ridge: float = 1e-3,
                  per_class: bool = True, random_state: Any = None) -> None:
         self.width = width
         self.look_alike = look_alike
@@ -439,9 +439,8 @@ class FeatureNovelty:
         Computed on the score: ``log f_new(s) - log f_known(s)`` with `f_known` the fitted
         density of known windows' scores at the window's level of `valid` (default whole; by
         nearest class with `per_class`) and `f_new` that law stretched by `width`. Windows
-        below the lowest level get NaN (no evidence). `look_alike` overrides the fitted one (0: the evidence of a new
-        terrain that looks like no known one, the look-alike chance then coming only from the
-        window's lost samples)."""
+        below the lowest level get NaN (no evidence). `look_alike` overrides the fitted one (0:
+        the evidence of a new terrain that looks like no known one)."""
         rho0 = self.look_alike if look_alike is None else look_alike
         if not (isinstance(rho0, (int, float)) and 0.0 <= rho0 < 1.0):
             raise ValueError(f"look_alike must be in [0, 1), got {look_alike!r}")
@@ -453,11 +452,9 @@ class FeatureNovelty:
         with np.errstate(divide="ignore", invalid="ignore"):
             known = self._known_logpdf(s, b, nearest)
             ratio_new = self._known_logpdf(s / self.width, b, nearest) - np.log(self.width) - known
-            # a new terrain may look like a known one to this sensor (probability `look_alike`
-            # for a whole window, growing to 1 as the window loses samples)
-            rho = 1.0 - (1.0 - rho0) * np.clip(v, 0.0, 1.0)
-            ratio = np.where(rho > 0, np.logaddexp(np.log(np.maximum(rho, 1e-300)),
-                                                   np.log1p(-rho) + ratio_new), ratio_new)
+            # a new terrain may look like a known one to this sensor (probability `look_alike`)
+            ratio = (np.logaddexp(np.log(rho0), np.log1p(-rho0) + ratio_new) if rho0 > 0
+                     else ratio_new)
         return np.where(np.isfinite(s) & ~low, ratio, np.nan)
 
 
