@@ -162,14 +162,18 @@ def test_cli_runs_the_logs_protocol_and_refuses_its_options_elsewhere(folder, ca
 @pytest.mark.skipif(not default_borealtc_dir().is_dir(), reason="BorealTC data not present")
 def test_borealtc_through_the_folder_protocol():
     """One BorealTC split through the folder protocol: both sensors at their own rates, every
-    figure present, and the split the full run starts with (docs/protocols.md, "logs")."""
+    figure present, and the split the full run starts with (docs/protocols.md, "logs"): the
+    defaults at least as good as the baseline there (89.4% against 88.6%), no window of a
+    known terrain called new and no class created."""
     out = logs.run(data=default_borealtc_dir(), splits=1, seed=0)
     assert out["setup"]["sensors"] == ["imu", "pro"]
     assert out["setup"]["sample_rates"] == {"imu": 100.0, "pro": 6.5}
     assert out["setup"]["runs"] == 71 and len(out["setup"]["test_runs"][0]) == 21
     assert out["per_sensor"]["imu"]["filtered"]["mean"] > 0.75
-    assert out["fused_filtered"]["mean"] > 0.6 and out["baseline_filtered"]["mean"] > 0.8
-    assert out["created_classes"]["mean"] >= 0 and 0.0 <= out["called_new"]["mean"] <= 1.0
+    assert out["baseline_filtered"]["mean"] > 0.8
+    assert out["fused_filtered"]["mean"] >= out["baseline_filtered"]["mean"]
+    assert out["created_classes"]["mean"] == 0 and out["called_new"]["mean"] <= 0.02
+    assert out["fused_minus_best_sensor"]["mean"] >= 0.0
 
 
 def test_a_changed_folder_is_read_again(folder, tmp_path):
