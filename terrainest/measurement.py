@@ -218,12 +218,8 @@ class FeatureNovelty:
 
     ``log p(x | new) - log p(x | known) = log(rho + (1 - rho) f_new(s) / f_known(s))``.
 
-    The stretched law keeps the shape of the known one, so a typical known window is evidence
-    against "new" however widely the known scores spread. A fixed-width flat alternative is
-    not: across the runs of real terrain the known scores spread over an order of magnitude,
-    and a flat density up to twice their median exceeds the known density over most of that
-    spread, so that most windows of known terrain counted as evidence for "new"
-    (docs/defaults.md, "Novelty law").
+    The stretched law keeps the known law's shape, so a typical known window is evidence
+    against "new" however widely the known scores spread across runs (docs/defaults.md).
 
     ``rho`` is `look_alike` whatever the window's valid fraction: a partly lost window's
     evidence is weaker because its level's known law (fitted to known windows with as many

@@ -149,3 +149,31 @@ def test_novelty_gaussians_are_the_shared_class_gaussians():
     np.testing.assert_array_equal(g.covariances[1], np.eye(3))
     with pytest.raises(ValueError, match="at least 2"):
         class_gaussians(Z[:201], y[:201], np.array(["a", "b"]))
+
+
+def test_new_runs_of_known_terrains_are_evidence_against_new_however_runs_vary():
+    """Every run of a terrain has its own offset (run-to-run variation, as on real logs): the
+    known score law, calibrated across recordings, is wide. New runs of the known terrains must
+    still be evidence against "new" on average, and a far terrain strong evidence for it (a
+    flat law up to twice the known median gave the new runs +14 nats per window here)."""
+    from terrainest.measurement import FeatureNovelty
+
+    rng = np.random.default_rng(0)
+
+    def runs(center, n_runs, n=120):
+        parts = [center + rng.normal(0, 1.0, 4) + rng.normal(0, 0.3, (n, 4)) for _ in range(n_runs)]
+        return np.concatenate(parts), np.repeat(np.arange(n_runs), n)
+
+    centers = {"a": np.zeros(4), "b": np.full(4, 6.0), "c": np.array([6.0, -6, 6, -6])}
+    F, y, rec = [], [], []
+    for i, (k, c) in enumerate(centers.items()):
+        f, g = runs(c, 4)
+        F.append(f)
+        y += [k] * len(f)
+        rec.append(g + 10 * i)
+    model = FeatureNovelty(random_state=0).fit(np.concatenate(F), np.array(y),
+                                               recordings=np.concatenate(rec))
+    new_runs = np.concatenate([runs(c, 2)[0] for c in centers.values()])
+    ratio = model.log_ratio(new_runs)
+    assert ratio.mean() < 0 and np.mean(ratio > 0) < 0.3  # here -0.12 and 17%
+    assert model.log_ratio(runs(np.array([-8.0, 8, -8, 8]), 2)[0]).mean() > 5  # here 41
