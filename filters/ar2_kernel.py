@@ -14,11 +14,11 @@ sample instead of one Python loop per window and channel.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
 
-__all__ = ["Order2Constants", "run_order2", "run_order2_batch"]
+__all__ = ["Order2Constants", "run_order2", "run_order2_batch", "constant_rows"]
 
 
 class Order2Constants(NamedTuple):
@@ -119,20 +119,36 @@ def run_order2(k: Order2Constants, y: np.ndarray, skip: np.ndarray, *, scale_mem
     return _hold(bump, bump_hold, 0), nis, dist
 
 
-def run_order2_batch(ks: Sequence[Order2Constants], Y: np.ndarray, skip: np.ndarray, *,
-                     scale_memory: float, adaptive: bool, max_gated: int, bump_hold: int,
-                     begin: np.ndarray | None = None):
+def constant_rows(groups: Sequence[Sequence[Order2Constants]],
+                  counts: Sequence[int]) -> dict[str, np.ndarray]:
+    """Per-row filter constants for `run_order2_batch`: group ``g``'s channel constants
+    (``groups[g][j]`` for channel ``j``) repeated over its ``counts[g]`` rows, each field of
+    shape (sum(counts), c). Several observers then run in one pass, one group of rows each."""
+    per_group = [np.array([[getattr(k, f) for f in Order2Constants._fields] for k in ks],
+                          dtype=float) for ks in groups]                     # each (c, fields)
+    table = np.repeat(np.stack(per_group), np.asarray(counts, dtype=np.int64), axis=0)
+    return {f: table[:, :, i] for i, f in enumerate(Order2Constants._fields)}
+
+
+def run_order2_batch(ks: Sequence[Order2Constants] | Mapping[str, np.ndarray], Y: np.ndarray,
+                     skip: np.ndarray, *, scale_memory: float, adaptive: bool, max_gated: int,
+                     bump_hold: int, begin: np.ndarray | None = None):
     """`run_order2` over many streams at once: `Y` (m, n, c) mean-removed samples of `m`
-    blocks of `n` samples and `c` channels (channel ``j`` with the constants ``ks[j]``),
-    `skip` (m, n, c); block ``i`` starts at sample ``begin[i]`` (default 0), the filter
-    untouched before it. Returns bump, NIS and disturbance, each (m, n, c): from ``begin[i]``
-    on, equal to `run_order2` on ``Y[i, begin[i]:]`` for every channel (no bump, NaN NIS and
-    the initial disturbance before)."""
+    blocks of `n` samples and `c` channels, `skip` (m, n, c); block ``i`` starts at sample
+    ``begin[i]`` (default 0), the filter untouched before it. `ks` holds channel ``j``'s
+    constants ``ks[j]`` for every row, or per row (`constant_rows`: fields of shape (m, c)).
+    Returns bump, NIS and disturbance, each (m, n, c): from ``begin[i]`` on, equal to
+    `run_order2` on ``Y[i, begin[i]:]`` for every channel with row ``i``'s constants (no
+    bump, NaN NIS and the initial disturbance before)."""
     m, n, c = Y.shape
     begin = np.zeros(m, dtype=np.int64) if begin is None else np.asarray(begin)
     late = bool((begin > 0).any())
-    K = {f: np.broadcast_to(np.array([getattr(k, f) for k in ks], dtype=float), (m, c))
-         for f in Order2Constants._fields}
+    if isinstance(ks, Mapping):
+        K = {f: np.broadcast_to(np.asarray(ks[f], dtype=float), (m, c))
+             for f in Order2Constants._fields}
+    else:
+        K = {f: np.broadcast_to(np.array([getattr(k, f) for k in ks], dtype=float), (m, c))
+             for f in Order2Constants._fields}
     a1, a2, q, qd, r, gate, trunc = (K[f] for f in ("a1", "a2", "q", "qd", "r", "gate", "trunc"))
     x0, x1, x2 = (K[f].copy() for f in ("x0", "x1", "x2"))
     p00, p01, p02, p11, p12, p22 = (K[f].copy() for f in ("p00", "p01", "p02", "p11", "p12", "p22"))
@@ -156,7 +172,7 @@ def run_order2_batch(ks: Sequence[Order2Constants], Y: np.ndarray, skip: np.ndar
         S = p00 + 2.0 * p02 + p22 + r
         raw = e * e / S
         v = raw / lam
-        nis[:, t] = np.where(active, v, np.nan)
+        np.copyto(nis[:, t], v, where=active)
         over = active & (v > gate)
         bump[:, t] = over
         gated = over & (gated_run < max_gated)
@@ -164,18 +180,15 @@ def run_order2_batch(ks: Sequence[Order2Constants], Y: np.ndarray, skip: np.ndar
         upd = active & ~gated
         h0, h1, h2 = p00 + p02, p01 + p12, p02 + p22
         g = e / S
-        x0 = np.where(upd, x0 + h0 * g, x0)
-        x1 = np.where(upd, x1 + h1 * g, x1)
-        new_x2 = np.where(upd, x2 + h2 * g, x2)
-        p00 = np.where(upd, p00 - h0 * h0 / S, p00)
-        p01 = np.where(upd, p01 - h0 * h1 / S, p01)
-        p02 = np.where(upd, p02 - h0 * h2 / S, p02)
-        p11 = np.where(upd, p11 - h1 * h1 / S, p11)
-        p12 = np.where(upd, p12 - h1 * h2 / S, p12)
-        p22 = np.where(upd, p22 - h2 * h2 / S, p22)
+        gated_dist = x2 + e
+        # the update where `upd`, in place (each state array is its own after the prediction)
+        for state, h in ((x0, h0), (x1, h1), (x2, h2)):
+            np.add(state, h * g, out=state, where=upd)
+        for state, h, k in ((p00, h0, h0), (p01, h0, h1), (p02, h0, h2), (p11, h1, h1),
+                            (p12, h1, h2), (p22, h2, h2)):
+            np.subtract(state, h * k / S, out=state, where=upd)
         if adaptive:
-            lam = np.where(upd, np.minimum(np.maximum((1.0 - beta) * lam + beta * raw / trunc,
-                                                      1e-4), 1e4), lam)
-        dist[:, t] = np.where(gated, x2 + e, new_x2)
-        x2 = new_x2
+            np.copyto(lam, np.minimum(np.maximum((1.0 - beta) * lam + beta * raw / trunc, 1e-4),
+                                      1e4), where=upd)
+        dist[:, t] = np.where(gated, gated_dist, x2)
     return _hold(bump, bump_hold, 1), nis, dist

@@ -46,7 +46,7 @@ from filterpy.kalman import KalmanFilter
 from scipy import linalg, optimize, signal
 from scipy.stats import chi2
 
-from terrainest.filters.ar2_kernel import Order2Constants, run_order2, run_order2_batch
+from terrainest.filters.ar2_kernel import Order2Constants, run_order2
 
 __all__ = ["DisturbanceObserver", "DisturbanceFlags"]
 
@@ -565,27 +565,8 @@ class DisturbanceObserver:
             equals ``flags(blocks[i, begin[i]:])`` (the order-2 scalar engine runs all rows in
             one numpy pass).
         """
-        self._check_fitted()
-        Y = np.asarray(blocks, dtype=float)
-        if Y.ndim != 3 or Y.shape[2] != self.n_channels_:
-            raise ValueError(f"blocks must have shape (m, n_samples, {self.n_channels_}), "
-                             f"got {np.shape(blocks)}")
-        m, n, c = Y.shape
-        begin = np.zeros(m, dtype=np.int64) if begin is None else np.asarray(begin, dtype=np.int64)
-        if begin.shape != (m,) or (begin < 0).any() or (begin > n).any():
-            raise ValueError(f"begin must hold {m} sample indices in [0, {n}]")
-        if not (self.engine == "scalar" and int(self.order) == 2):
-            return self._flags_rows(Y, begin)
-        lost = ~np.isfinite(Y)
-        stuck = np.zeros((m, n, c), dtype=bool)
-        for i in range(m):
-            for j in range(c):
-                stuck[i, begin[i]:, j] = _run_lengths(Y[i, begin[i]:, j]) >= self.stuck_length_[j]
-        skip = lost | stuck
-        ks = [self._order2_constants(j) for j in range(c)]
-        bump, nis, dist = run_order2_batch(ks, np.where(lost, 0.0, Y) - self.mean_, skip,
-                                           begin=begin, **self._order2_options())
-        return DisturbanceFlags(bump & ~skip, lost, stuck, nis, dist)
+        from terrainest.filters.observer_batch import flags_batch_joint
+        return flags_batch_joint([(self, blocks, begin)])[0]
 
     def _flags_rows(self, Y: np.ndarray, begin: np.ndarray) -> DisturbanceFlags:
         """`flags_batch` row by row (the engines without a batched recursion)."""

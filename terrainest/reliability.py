@@ -15,9 +15,10 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from terrainest.filters.disturbance import DisturbanceObserver
+from terrainest.filters.observer_batch import flags_batch_joint
 
 __all__ = ["observer_signals", "observer_keys", "window_reliability", "observed_reliability",
-           "first_recorded", "block_flags"]
+           "first_recorded", "block_flags", "joint_block_flags"]
 
 
 def observer_signals(signals: list[np.ndarray], budget: int = 30000) -> list[np.ndarray]:
@@ -56,14 +57,23 @@ def first_recorded(sigs: np.ndarray) -> np.ndarray:
 def block_flags(obs: DisturbanceObserver, sigs: np.ndarray, starts: np.ndarray) -> list[Any]:
     """``obs.flags(sigs[i, starts[i]:])`` for every block (None where ``starts[i]`` is the
     block's length), computed in one `DisturbanceObserver.flags_batch` pass."""
-    out: list[Any] = [None] * sigs.shape[0]
-    if sigs.shape[0] == 0:
-        return out
-    fl = obs.flags_batch(sigs, begin=np.minimum(starts, sigs.shape[1]))
-    for i, s in enumerate(starts):
-        if s < sigs.shape[1]:
-            out[i] = type(fl)(*(f[i, s:] for f in fl))
-    return out
+    return joint_block_flags([(obs, sigs, starts)])[0]
+
+
+def joint_block_flags(jobs: Sequence[tuple[DisturbanceObserver, np.ndarray, np.ndarray]]
+                      ) -> list[list[Any]]:
+    """`block_flags` of every ``(obs, sigs, starts)`` of `jobs`, the observers run together
+    (`terrainest.filters.observer_batch.flags_batch_joint`)."""
+    outs: list[list[Any]] = [[None] * sigs.shape[0] for _, sigs, _ in jobs]
+    live = [k for k, (_, sigs, _) in enumerate(jobs) if sigs.shape[0]]
+    flags = flags_batch_joint([(jobs[k][0], jobs[k][1],
+                                np.minimum(jobs[k][2], jobs[k][1].shape[1])) for k in live])
+    for k, fl in zip(live, flags):
+        sigs, starts = jobs[k][1], jobs[k][2]
+        for i, s in enumerate(starts):
+            if s < sigs.shape[1]:
+                outs[k][i] = type(fl)(*(f[i, s:] for f in fl))
+    return outs
 
 
 def observed_reliability(observers: Mapping[str, DisturbanceObserver], keys: Sequence[str],
@@ -79,13 +89,16 @@ def observed_reliability(observers: Mapping[str, DisturbanceObserver], keys: Seq
     sigs = extended.transpose(0, 2, 1)
     # skip the lead-in before the recording began (never into the window itself)
     starts = np.minimum(first_recorded(sigs), total - length)
+    unique = list(dict.fromkeys(keys))
+    todo = {key: np.array([not (key == "" and pooled is not None and pooled[i] is not None)
+                           for i in range(n)], dtype=bool) for key in unique}
+    computed = joint_block_flags([(observers[key], sigs, starts) if todo[key].all() else
+                                  (observers[key], sigs[todo[key]], starts[todo[key]])
+                                  for key in unique])
     flags = {}
-    for key in dict.fromkeys(keys):
-        todo = np.array([not (key == "" and pooled is not None and pooled[i] is not None)
-                         for i in range(n)], dtype=bool)
-        fl = block_flags(observers[key], sigs[todo], starts[todo]) if todo.any() else []
+    for key, fl in zip(unique, computed):
         merged = [None if key != "" or pooled is None else pooled[i] for i in range(n)]
-        for i, f in zip(np.flatnonzero(todo), fl):
+        for i, f in zip(np.flatnonzero(todo[key]), fl):
             merged[i] = f
         flags[key] = merged
     out = np.ones((n, len(keys)))

@@ -245,3 +245,34 @@ def test_flags_batch_equals_flags_of_every_block(engine):
         obs.flags_batch(y[:400])
     with pytest.raises(ValueError, match="begin"):
         obs.flags_batch(blocks, begin=np.full(starts.size, 401))
+
+
+def test_observers_run_together_give_each_observer_s_own_flags():
+    """`flags_batch_joint` stacks several observers' rows in one pass: each job's flags equal
+    that observer's own `flags_batch` exactly, whatever its constants, blocks and begins; an
+    observer of another engine runs on its own."""
+    from terrainest.filters.observer_batch import flags_batch_joint
+
+    rng = np.random.default_rng(5)
+    n = 5000
+    y = np.zeros((n, 2))
+    e = rng.normal(size=(n, 2))
+    for t in range(2, n):
+        y[t] = 1.1 * y[t - 1] - 0.4 * y[t - 2] + e[t]
+    smooth = DisturbanceObserver(engine="scalar").fit([y[:2000]])
+    rough = DisturbanceObserver(engine="scalar").fit([3.0 * y[:2000] + rng.normal(size=(2000, 2))])
+    other = DisturbanceObserver(engine="numpy").fit([y[:2000]])
+    y[3000:3008] += 30.0
+    y[3300:3350, 0] = np.nan
+    starts = np.arange(2200, n - 300, 53)
+    blocks = np.stack([y[s:s + 300] for s in starts])
+    begin = (np.arange(starts.size) * 11) % 90
+    jobs = [(smooth, blocks, None), (rough, blocks[::2], begin[::2]), (other, blocks[:4], None),
+            (smooth, blocks[1::3], begin[1::3])]
+    joint = flags_batch_joint(jobs)
+    assert len(joint) == len(jobs)
+    for (obs, b, beg), got in zip(jobs, joint):
+        want = obs.flags_batch(b, begin=beg)
+        for name in want._fields:
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    assert joint[0].bump.any() and not np.array_equal(joint[0].nis[::2], joint[1].nis)
