@@ -53,21 +53,23 @@ def flags_batch_joint(jobs: Sequence[tuple[DisturbanceObserver, np.ndarray, np.n
     ----------
     jobs : sequence of (DisturbanceObserver, array_like (m_k, n_samples, n_channels), begin)
         `begin` (m_k,) int or None, as in `DisturbanceObserver.flags_batch`; every job's
-        blocks have the same number of samples and channels.
+        blocks have the same number of channels.
 
     Returns
     -------
     list of DisturbanceFlags
         One per job, each field of shape (m_k, n_samples, n_channels). The jobs whose
         observers run the order-2 scalar engine with equal options share one pass of
-        `terrainest.filters.ar2_kernel.run_order2_batch`; the others run on their own.
+        `terrainest.filters.ar2_kernel.run_order2_batch` (shorter blocks padded at their end
+        with skipped samples, which the causal recursion never sees); the others run on
+        their own.
     """
     checked = [_checked(obs, blocks, begin) for obs, blocks, begin in jobs]
     out: list[DisturbanceFlags | None] = [None] * len(jobs)
     groups: dict[tuple, list[int]] = {}
     for k, ((obs, _, _), (Y, begin)) in enumerate(zip(jobs, checked)):
         if obs.engine == "scalar" and int(obs.order) == 2:
-            groups.setdefault(tuple(sorted(obs._order2_options().items())) + (Y.shape[1:],),
+            groups.setdefault(tuple(sorted(obs._order2_options().items())) + (Y.shape[2],),
                               []).append(k)
         else:
             out[k] = obs._flags_rows(Y, begin)
@@ -85,10 +87,15 @@ def flags_batch_joint(jobs: Sequence[tuple[DisturbanceObserver, np.ndarray, np.n
         centred = [np.where(lo, 0.0, Y) - obs.mean_ for obs, Y, lo in zip(observers, Ys, lost)]
         K = constant_rows([[obs._order2_constants(j) for j in range(obs.n_channels_)]
                            for obs in observers], [Y.shape[0] for Y in Ys])
-        bump, nis, dist = run_order2_batch(K, np.concatenate(centred), np.concatenate(skip),
-                                           begin=np.concatenate(begins),
-                                           **observers[0]._order2_options())
+        n = max(Y.shape[1] for Y in Ys)  # shorter blocks end in skipped samples: a causal
+        pad = [((0, 0), (0, n - Y.shape[1]), (0, 0)) for Y in Ys]  # filter ignores them
+        bump, nis, dist = run_order2_batch(
+            K, np.concatenate([np.pad(y, w) for y, w in zip(centred, pad)]),
+            np.concatenate([np.pad(sk, w, constant_values=True) for sk, w in zip(skip, pad)]),
+            begin=np.concatenate(begins), **observers[0]._order2_options())
         edges = np.cumsum([0] + [Y.shape[0] for Y in Ys])
         for k, a, b, lo, sk in zip(members, edges[:-1], edges[1:], lost, skip):
-            out[k] = DisturbanceFlags(bump[a:b] & ~sk, lo, sk & ~lo, nis[a:b], dist[a:b])
+            T = lo.shape[1]
+            out[k] = DisturbanceFlags(bump[a:b, :T] & ~sk, lo, sk & ~lo, nis[a:b, :T],
+                                      dist[a:b, :T])
     return out  # type: ignore[return-value]

@@ -19,15 +19,15 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from terrainest._rng import as_generator
-from terrainest.alignment import window_grid, windows_at
-from terrainest.belief import BeliefTrace, trace_from_rows
+from terrainest.belief import BeliefTrace
 from terrainest.catalogue import PROPERTY_NAMES, as_catalogue, properties_from_recordings
 from terrainest.estimator_checks import (check_estimator_params, check_fit_input, check_run_input,
                                          check_step_samples)
 from terrainest.filters.excursion import ExcursionDetector
-from terrainest.frontend import SensorFrontEnd, bump_mask, recording_blocks
+from terrainest.course import check_subsets, filter_course
+from terrainest.frontend import SensorFrontEnd, bump_mask
 from terrainest.recording import Recording
-from terrainest.session import Session, Stream
+from terrainest.session import Stream
 from terrainest.training import (TrainingDataWarning, balanced, data_warnings, fit_observers,
                                  fit_sensor_model, learn_fusion, refit_front_ends,
                                  shared_classes, training_windows, with_created)
@@ -294,27 +294,30 @@ class TerrainEstimator(BaseEstimator):
         """
         self._check_fitted()
         check_run_input(self, recordings)
-        starts = window_grid(recordings, self.window, self.hop_seconds)
-        session = Session(self)
-        blocks, truth = {}, None
-        for s, rec in recordings.items():
-            fe = session.front_ends[s]
-            blocks[s] = recording_blocks(rec, starts, fe.length, fe.lead, fe.ahead)
-            _, y = windows_at(rec, starts, self.window)
-            truth = y if truth is None else np.where(truth == "", y, truth)
-        t_end = starts + self.window
-        rows, stale = [], True
-        for k in range(starts.size):
-            if stale:  # at the start, and after the models changed: measure the rest anew
-                measured = {s: session.front_ends[s].measure(b[k:], t_end[k:])
-                            for s, b in blocks.items()}
-                first, stale = k, False
-            meas = {s: m[0][k - first] for s, m in measured.items()}
-            cut = {s: m[1][k - first] for s, m in measured.items()}
-            rows.append(session.advance_window(meas, cut, k, t_end[k]))
-            stale = rows[-1]["event"] is not None
-        return trace_from_rows(t_end, truth, rows, list(recordings), session.hypotheses,
-                               self.new_terrain, session.created)
+        return filter_course(self, recordings)
+
+    def run_subsets(self, recordings: Mapping[str, Recording],
+                    subsets: Sequence[Sequence[str]]) -> dict[tuple[str, ...], BeliefTrace]:
+        """`run` over several subsets of one course's sensors, each window measured once.
+
+        Parameters
+        ----------
+        recordings : dict of str -> Recording
+            As for `run`.
+        subsets : sequence of sequences of str
+            Sensor names, e.g. ``[("imu",), ("pro",), ("imu", "pro")]``: what each sensor
+            gives alone and what the fusion gives, as when one sensor fails.
+
+        Returns
+        -------
+        dict of tuple of str -> BeliefTrace
+            Per subset, equal to ``run({s: recordings[s] for s in subset})``.
+        """
+        self._check_fitted()
+        check_run_input(self, recordings)
+        cache: dict = {}
+        return {sub: filter_course(self, {s: recordings[s] for s in sub}, cache)
+                for sub in check_subsets(subsets, tuple(recordings))}
 
     # -- streaming ----------------------------------------------------------------------------------
     def reset(self) -> "TerrainEstimator":

@@ -25,7 +25,8 @@ import numpy as np
 from terrainest.filters.fuse import WindowMeasurement
 from terrainest.filters.looks import look_prior
 from terrainest.recording import Recording
-from terrainest.reliability import block_flags, first_recorded, observed_reliability, observer_keys
+from terrainest.filters.observer_batch import flags_batch_joint
+from terrainest.reliability import first_recorded, observer_keys, window_reliability
 
 __all__ = ["LEAD_IN", "SensorFrontEnd", "recording_blocks", "BlockStream", "bump_mask"]
 
@@ -65,12 +66,6 @@ def bump_mask(signals: np.ndarray, exciser: Any, pooled: Any = None,
     if pooled_flags is not None:
         bad |= pooled_flags.bump.any(axis=1)
     return bad
-
-
-def _head(flags: Any, n: int) -> Any:
-    """The first `n` samples of an observer's per-sample flags (a causal filter's flags over a
-    shorter signal)."""
-    return type(flags)(*(f[:n] for f in flags))
 
 
 class SensorFrontEnd:
@@ -160,28 +155,68 @@ class SensorFrontEnd:
         """`bump_mask` of `signals` (n, c) with this front end's exciser and pooled observer."""
         return bump_mask(signals, self.exciser, self.observers.get(""), pooled_flags, excised)
 
-    def _cuts(self, blocks: np.ndarray) -> tuple[np.ndarray, list[Any]]:
-        """Cut masks (n, T) of blocks (n, c, T) from each block's first recorded time step
-        (before it the recording had not begun), and the pooled observer's flags from there to
-        reuse (None where the block began after its lead-in)."""
-        n, _, T = blocks.shape
+    def _observer_flags(self, sigs: np.ndarray, first: np.ndarray) -> dict[str, Any]:
+        """The observers' batch flags over blocks `sigs` (n, T, c), all in one pass
+        (`terrainest.filters.observer_batch.flags_batch_joint`): under key ``"cut"`` the pooled
+        observer's from each block's first recorded step `first` (for the cuts), and under
+        each hypothesis' observer key its flags from where the window's lead-in begins
+        (``min(first, lead)``). The pooled observer's cut flags serve its reliability too
+        where the two begin alike; key ``"late"`` holds it for the other blocks
+        (``first > lead``, in that order). The hypotheses' observers see the blocks up to
+        the window's end: the length of a run of equal samples (stuck) counts the samples
+        after it too."""
+        T = sigs.shape[1]
+        starts = np.minimum(first, self.lead)
+        upto = sigs[:, :self.lead + self.length]  # a stuck run is judged up to the window's end
+        pooled = self.observers.get("")
+        jobs: dict[str, tuple] = {}
+        if self.exciser is not None and pooled is not None:
+            jobs["cut"] = (pooled, sigs, np.minimum(first, T))
+        keys = observer_keys(self.observers, self.hypotheses) if self.observers else []
+        for key in dict.fromkeys(keys):
+            if key == "" and "cut" in jobs:
+                late = first > self.lead
+                if late.any():
+                    jobs["late"] = (pooled, upto[late], starts[late])
+            else:
+                jobs[key] = (self.observers[key], upto, starts)
+        return dict(zip(jobs, flags_batch_joint(list(jobs.values()))))
+
+    def _cuts(self, sigs: np.ndarray, first: np.ndarray, pooled_flags: Any) -> np.ndarray:
+        """Cut masks (n, T) of blocks `sigs` (n, T, c) from each block's first recorded time
+        step `first` (before it the recording had not begun): the exciser's flags and the
+        pooled observer's bumps (`pooled_flags`, its batch flags from `first`)."""
+        n, T, _ = sigs.shape
         cuts = np.zeros((n, T), dtype=bool)
         if self.exciser is None:
-            return cuts, [None] * n
-        sigs = blocks.transpose(0, 2, 1)
-        first = first_recorded(sigs)
-        observer = self.observers.get("")
-        flags = [None] * n if observer is None else block_flags(observer, sigs, first)
+            return cuts
         whole = np.flatnonzero(first == 0)
-        excised: list[Any] = [None] * n
         if whole.size:
-            for i, f in zip(whole, self.exciser.flags_batch(sigs[whole])):
-                excised[i] = f
+            cuts[whole] = self.exciser.flags_batch(sigs[whole])
         for i in np.flatnonzero((first > 0) & (first < T)):
-            excised[i] = self.exciser.flags(sigs[i, first[i]:])
-        for i in np.flatnonzero(first < T):
-            cuts[i, first[i]:] = self.cut_mask(sigs[i, first[i]:], flags[i], excised[i])
-        return cuts, [f if s <= self.lead else None for f, s in zip(flags, first)]
+            cuts[i, first[i]:] = self.exciser.flags(sigs[i, first[i]:])
+        if pooled_flags is not None:  # no bump before a block's first recorded step
+            cuts |= pooled_flags.bump.any(axis=2)
+        return cuts
+
+    def _reliability(self, flags: Mapping[str, Any], first: np.ndarray,
+                     cuts: np.ndarray) -> np.ndarray:
+        """Reliability (n, H) of the windows under every hypothesis' observer
+        (`terrainest.reliability.window_reliability` over the window's own time steps)."""
+        a, b = self.lead, self.lead + self.length
+        keys = observer_keys(self.observers, self.hypotheses)
+        cols = {}
+        for key in dict.fromkeys(keys):
+            obs = self.observers[key]
+            if key == "" and "cut" in flags:
+                r = window_reliability(obs, flags["cut"], a, b, cuts)
+                late = first > self.lead
+                if late.any():
+                    r[late] = window_reliability(obs, flags["late"], a, b, cuts[late])
+            else:
+                r = window_reliability(obs, flags[key], a, b, cuts)
+            cols[key] = r
+        return np.stack([cols[k] for k in keys], axis=1)
 
     # -- measuring ------------------------------------------------------------------------------
     def measure(self, blocks: np.ndarray, t: np.ndarray) -> tuple[list[WindowMeasurement], np.ndarray]:
@@ -201,18 +236,13 @@ class SensorFrontEnd:
             The windows as measured (bumps cut out, NaN).
         """
         n = blocks.shape[0]
-        cuts, pooled = self._cuts(blocks)
-        if self.ahead:  # the samples after the window served the cuts only
-            stop = self.lead + self.length
-            blocks, cuts = blocks[:, :, :stop], cuts[:, :stop]
-            pooled = [None if fl is None else _head(fl, fl.lost.shape[0] - self.ahead)
-                      for fl in pooled]
-        panels = np.where(cuts[:, None, :], np.nan, blocks)[:, :, self.lead:]
-        observed = None
-        if self.observers:
-            observed = observed_reliability(self.observers, observer_keys(self.observers,
-                                                                          self.hypotheses),
-                                            blocks, self.length, cuts, pooled)
+        sigs = blocks.transpose(0, 2, 1)
+        first = first_recorded(sigs)
+        flags = self._observer_flags(sigs, first)
+        cuts = self._cuts(sigs, first, flags.get("cut"))
+        stop = self.lead + self.length  # the samples after the window served the cuts only
+        panels = np.where(cuts[:, None, :stop], np.nan, blocks[:, :, :stop])[:, :, self.lead:]
+        observed = self._reliability(flags, first, cuts) if self.observers else None
         ll, valid = self._loglik(panels)
         novelty = np.full(n, np.nan)
         if self.new_terrain:

@@ -2,11 +2,13 @@
 
 Two sensors: the IMU (angular rates and accelerations, 100 Hz) and the proprioceptive motor
 log (left/right motor currents and wheel speeds, resampled to 100 Hz). Runs (one terrain each)
-are split 70/30 at random, ten times by default; for each split three estimators are fitted on
-the training runs (IMU only, motor only, both fused), each with `SpectralFeatureClassifier`
-measurement models, and run over every test run. Reported per estimator: the per-window
-accuracy of the single-window classifier and of the filter (all windows, including the first
-ones of each run while the belief settles), mean and spread over the splits.
+are split 70/30 at random, ten times by default; for each split one estimator over both sensors
+is fitted on the training runs, with `SpectralFeatureClassifier` measurement models, and run
+over every test run three times: on the IMU log alone, on the motor log alone (each sensor
+then filtered with its own weight, `TerrainEstimator.solo_weights_`, as when the other sensor
+fails) and on both fused. Reported per setup: the per-window accuracy of the single-window
+classifier and of the filter (all windows, including the first ones of each run while the
+belief settles), mean and spread over the splits.
 
 Rerun: ``terrainest evaluate --protocol borealtc --data DIR --seed 0 --json`` (``--quick``:
 the first two splits). Results and run times: ``docs/protocols.md``.
@@ -51,18 +53,27 @@ def _first_runs(runs: list, runs_per_class: int | None) -> list:
     return subset
 
 
-def _scores(est: Any, test: list, sensors: tuple[str, ...]) -> tuple[float, float]:
-    """Filtered accuracy and single-window accuracy of a fitted estimator over the test runs,
-    pooled over windows; the single-window call is the most probable class of the sensors'
-    per-window posteriors fused with the estimator's fusion weights."""
-    filtered, single = [], []
+def _scores(est: Any, test: list, setups: dict[str, tuple[str, ...]]) -> dict[str, tuple[float, float]]:
+    """Per setup (name -> sensors), the filtered accuracy and single-window accuracy of the
+    fitted estimator over the test runs, pooled over windows; each run's windows are measured
+    once for all setups (`TerrainEstimator.run_subsets`). The single-window call is the most
+    probable class of the sensors' per-window posteriors fused with the estimator's fusion
+    weights (a sensor alone: its solo weight)."""
+    filtered = {name: [] for name in setups}
+    single = {name: [] for name in setups}
     for r in test:
-        trace = est.run({s: getattr(r, s) for s in sensors})
-        filtered.append(trace.correct())
-        fused_single = sum(np.nan_to_num(np.log(np.clip(trace.sensor_probs[s], 1e-12, 1)))
-                           * est.fusion_weights_[s] for s in sensors)
-        single.append(np.array(trace.hypotheses)[np.argmax(fused_single, axis=1)] == trace.truth)
-    return float(np.concatenate(filtered).mean()), float(np.concatenate(single).mean())
+        traces = est.run_subsets({s: getattr(r, s) for s in setups["fused"]},
+                                 list(setups.values()))
+        for name, sensors in setups.items():
+            trace = traces[sensors]
+            weights = est.fusion_weights_ if len(sensors) > 1 else est.solo_weights_
+            filtered[name].append(trace.correct())
+            fused_single = sum(np.nan_to_num(np.log(np.clip(trace.sensor_probs[s], 1e-12, 1)))
+                               * weights[s] for s in sensors)
+            single[name].append(np.array(trace.hypotheses)[np.argmax(fused_single, axis=1)]
+                                == trace.truth)
+    return {name: (float(np.concatenate(filtered[name]).mean()),
+                   float(np.concatenate(single[name]).mean())) for name in setups}
 
 
 def _summary(values: list[float]) -> dict[str, Any]:
@@ -95,7 +106,7 @@ def run(*, data: Any = None, seed: int = 0, splits: int | None = None, window: f
     quick : bool
         Fewer splits (2 unless `splits` is given) of all the runs: the first splits of the full
         protocol (the same seed draws them in the same order), so the same comparison of the
-        three estimators with a wider spread of the mean.
+        three setups with a wider spread of the mean.
     progress : bool
         A progress bar over the splits (tqdm).
 
@@ -103,7 +114,8 @@ def run(*, data: Any = None, seed: int = 0, splits: int | None = None, window: f
     -------
     dict
         ``{"imu": {...}, "pro": {...}, "fused": {...}}`` with ``filtered_accuracy`` and
-        ``window_accuracy`` (mean, std, per split), the fusion weights learned, and the setup.
+        ``window_accuracy`` (mean, std, per split), the fusion weights learned (a sensor
+        alone: its solo weight), and the setup.
     """
     from terrainest.borealtc import load_borealtc
 
@@ -128,14 +140,16 @@ def run(*, data: Any = None, seed: int = 0, splits: int | None = None, window: f
         train = [runs[i] for i in order[:n_train]]
         test = [runs[i] for i in order[n_train:]]
         split_seed = int(rng.integers(2**31))
+        est = make_estimator(setups["fused"], window=window, expected_duration=expected_duration,
+                             random_state=split_seed)
+        est.fit({s: [getattr(r, s) for r in train] for s in setups["fused"]})
+        scores = _scores(est, test, setups)
         for name, sensors in setups.items():
-            est = make_estimator(sensors, window=window, expected_duration=expected_duration,
-                                 random_state=split_seed)
-            est.fit({s: [getattr(r, s) for r in train] for s in sensors})
-            filtered, single = _scores(est, test, sensors)
+            filtered, single = scores[name]
             out[name]["filtered_accuracy"].append(filtered)
             out[name]["window_accuracy"].append(single)
-            out[name]["fusion_weights"].append(dict(est.fusion_weights_))
+            out[name]["fusion_weights"].append(dict(est.fusion_weights_) if len(sensors) > 1 else
+                                               {s: est.solo_weights_[s] for s in sensors})
     for name in setups:
         for key in ("filtered_accuracy", "window_accuracy"):
             out[name][key] = _summary(out[name][key])

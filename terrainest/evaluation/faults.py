@@ -57,21 +57,26 @@ FAULT_UNITS = {"dropout": "fraction of samples", "bumps": "events per s",
 SETUPS = ("fused", "leg", "whisker")
 
 
-def _accuracy(est: Any, courses: Sequence[dict], known: Sequence[str], settle: float,
-              setup: str) -> tuple[float, int]:
-    """Steady-state filtered accuracy of `setup` over all `courses`, pooled over windows (the
-    windows `BeliefTrace.accuracy(settle=settle, known=known)` scores), and their number."""
+def _accuracies(est: Any, courses: Sequence[dict], known: Sequence[str],
+                settle: float) -> dict[str, tuple[float, int]]:
+    """Steady-state filtered accuracy of every setup of `SETUPS` over all `courses`, pooled
+    over windows (the windows `BeliefTrace.accuracy(settle=settle, known=known)` scores), and
+    their number; each course's windows are measured once for all setups
+    (`TerrainEstimator.run_subsets`)."""
     from terrainest.evaluation.filter_study import score_trace
 
-    correct, count = 0, 0
+    correct = dict.fromkeys(SETUPS, 0)
+    count = dict.fromkeys(SETUPS, 0)
     for recs in courses:
-        sensors = recs if setup == "fused" else {setup: recs[setup]}
-        trace = est.run(sensors)
-        sc = score_trace(trace, known, settle=settle)
-        mask = sc["steady"] & ~sc["novel"] & (trace.truth != "")
-        correct += int(sc["correct"][mask].sum())
-        count += int(mask.sum())
-    return (correct / count if count else float("nan")), count
+        subsets = {setup: tuple(recs) if setup == "fused" else (setup,) for setup in SETUPS}
+        traces = est.run_subsets(recs, list(subsets.values()))
+        for setup, sub in subsets.items():
+            trace = traces[sub]
+            sc = score_trace(trace, known, settle=settle)
+            mask = sc["steady"] & ~sc["novel"] & (trace.truth != "")
+            correct[setup] += int(sc["correct"][mask].sum())
+            count[setup] += int(mask.sum())
+    return {s: ((correct[s] / count[s] if count[s] else float("nan")), count[s]) for s in SETUPS}
 
 
 def _fault_grid(levels: dict[str, Sequence[float]] | None, quick: bool) -> dict[str, tuple[float, ...]]:
@@ -101,8 +106,9 @@ def _fault_curve(est: Any, courses: Sequence[dict], kind: str, kind_levels: Sequ
             continue
         faulty = [{s: inject_faults(r, **{kind: level}, random_state=int(rng.integers(2**31)))
                    for s, r in recs.items()} for recs in courses]
+        scores = _accuracies(est, faulty, known, settle)
         for s in SETUPS:
-            curve[s].append(_accuracy(est, faulty, known, settle, s)[0])
+            curve[s].append(scores[s][0])
     return curve
 
 
@@ -163,10 +169,9 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
     est = TerrainEstimator(auto_label=False, random_state=int(rng.integers(2**31)))
     est.fit(train)
     courses = simulated_courses(known, n_courses, course_seconds, random_state=rng)
-    clean, windows = {}, 0
-    for setup in SETUPS:
-        clean[setup], n = _accuracy(est, courses, known, settle, setup)
-        windows = max(windows, n)
+    scores = _accuracies(est, courses, known, settle)
+    clean = {setup: acc for setup, (acc, _) in scores.items()}
+    windows = max(n for _, n in scores.values())
     curves: dict[str, Any] = {}
     for kind, kind_levels in grid.items():
         curves[kind] = _fault_curve(est, courses, kind, kind_levels, clean, known, settle, rng)

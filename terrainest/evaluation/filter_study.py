@@ -196,8 +196,8 @@ def _pool_condition(est: Any, courses: list[dict[str, Any]], known: Sequence[str
     pool: dict[str, list] = {}
     for recs in courses:
         faulty = _with_faults(recs, dropout, bumps, rng)
-        for setup in ("fused", "leg", "whisker"):
-            trace = est.run(faulty if setup == "fused" else {setup: faulty[setup]})
+        traces = est.run_subsets(faulty, [tuple(faulty), ("leg",), ("whisker",)])
+        for setup, trace in zip(("fused", "leg", "whisker"), traces.values()):
             sc = score_trace(trace, known, settle=settle)
             pool.setdefault(setup, []).append(sc["correct"][sc["steady"] & ~sc["novel"]])
             if setup == "fused":

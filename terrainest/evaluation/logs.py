@@ -116,8 +116,13 @@ def _score_estimator(est: Any, courses: list[Mapping[str, Any]]) -> dict[str, An
     common_hits = []  # on the runs every sensor recorded
     sensor_window: dict[str, list] = {s: [] for s in est.sensor_names_}
     created, t0 = 0, time.perf_counter()
+    alone = []  # per course: each sensor's trace alone (with more than one sensor)
     for course in courses:
-        trace = est.run(course)
+        fused = tuple(course)
+        subsets = [fused] + ([(s,) for s in course] if len(every) > 1 else [])
+        traces = est.run_subsets(course, subsets)
+        trace = traces[fused]
+        alone.append({s: traces[(s,)] for s in course if (s,) in traces})
         lab = trace.truth != ""
         truth, mp = trace.truth[lab], trace.map[lab]
         hits.append(mp == truth)
@@ -140,22 +145,23 @@ def _score_estimator(est: Any, courses: list[Mapping[str, Any]]) -> dict[str, An
     return {"filtered": _pooled(hits), "window": _pooled(window_hits),
             "filtered_common": _pooled(common_hits),
             "called_new": _pooled(new_calls), "created_classes": created,
-            "ece": expected_calibration_error(P, Y), "run_s": run_s,
+            "ece": expected_calibration_error(P, Y), "run_s": run_s, "alone": alone,
             "sensor_window": {s: _pooled(v) for s, v in sensor_window.items() if v},
             "truth": np.concatenate(truths), "map": np.concatenate(maps)}
 
 
-def _sensor_filtered(est: Any, courses: list[Mapping[str, Any]]) -> tuple[dict, dict]:
-    """Filtered accuracy of each sensor alone (the fitted estimator run on that sensor only):
-    over every run it recorded, and over the runs every sensor recorded (where the fusion's
-    figure compares with it)."""
+def _sensor_filtered(est: Any, courses: list[Mapping[str, Any]],
+                     alone: list[Mapping[str, Any]]) -> tuple[dict, dict]:
+    """Filtered accuracy of each sensor alone (`alone`: per course, the fitted estimator's
+    trace on each sensor only): over every run it recorded, and over the runs every sensor
+    recorded (where the fusion's figure compares with it)."""
     out, common = {}, {}
     every = set(est.sensor_names_)
     for s in est.sensor_names_:
         hits, hits_common = [], []
-        for course in courses:
-            if s in course:
-                trace = est.run({s: course[s]})
+        for course, traces in zip(courses, alone):
+            if s in traces:
+                trace = traces[s]
                 lab = trace.truth != ""
                 hits.append(trace.map[lab] == trace.truth[lab])
                 if set(course) == every:
@@ -172,7 +178,7 @@ def _sensor_figures(est: Any, courses: list[Mapping[str, Any]],
     """``sensor_filtered`` (every run a sensor recorded) and ``sensor_common`` (the runs every
     sensor recorded) of `_sensor_filtered`; with one sensor, the fused figures."""
     if len(est.sensor_names_) > 1:
-        every, common = _sensor_filtered(est, courses)
+        every, common = _sensor_filtered(est, courses, scored["alone"])
         return {"sensor_filtered": every, "sensor_common": common}
     s = est.sensor_names_[0]
     return {"sensor_filtered": {s: scored["filtered"]}, "sensor_common": {s: scored["filtered"]}}
@@ -244,8 +250,9 @@ def run_split(data: Any, config: Any, train: list[int], test: list[int], seed: i
     scored = _score_estimator(est, courses)
     classes = [str(c) for c in est.classes_]
     truth, pred = scored.pop("truth"), scored.pop("map")
-    out = {"fit_s": fit_s, **scored,
-           **_sensor_figures(est, courses, scored),
+    sensors = _sensor_figures(est, courses, scored)
+    scored.pop("alone")
+    out = {"fit_s": fit_s, **scored, **sensors,
            "class_recall": {k: float(np.mean(pred[truth == k] == k)) for k in classes
                             if np.any(truth == k)},
            "confusion": _confusion(truth, pred, classes), "classes": classes,

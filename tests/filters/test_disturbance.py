@@ -249,8 +249,8 @@ def test_flags_batch_equals_flags_of_every_block(engine):
 
 def test_observers_run_together_give_each_observer_s_own_flags():
     """`flags_batch_joint` stacks several observers' rows in one pass: each job's flags equal
-    that observer's own `flags_batch` exactly, whatever its constants, blocks and begins; an
-    observer of another engine runs on its own."""
+    that observer's own `flags_batch` exactly, whatever its constants, blocks, lengths and
+    begins; an observer of another engine runs on its own."""
     from terrainest.filters.observer_batch import flags_batch_joint
 
     rng = np.random.default_rng(5)
@@ -268,7 +268,7 @@ def test_observers_run_together_give_each_observer_s_own_flags():
     blocks = np.stack([y[s:s + 300] for s in starts])
     begin = (np.arange(starts.size) * 11) % 90
     jobs = [(smooth, blocks, None), (rough, blocks[::2], begin[::2]), (other, blocks[:4], None),
-            (smooth, blocks[1::3], begin[1::3])]
+            (smooth, blocks[1::3], begin[1::3]), (rough, blocks[:, :250], begin)]
     joint = flags_batch_joint(jobs)
     assert len(joint) == len(jobs)
     for (obs, b, beg), got in zip(jobs, joint):

@@ -67,6 +67,32 @@ def test_step_equals_run_when_classes_are_created(fitted):
             == [e["name"] for e in trace.events if e["kind"] in ("created", "retrained")])
 
 
+def test_run_subsets_equals_a_run_per_subset_measuring_each_window_once(fitted, monkeypatch):
+    """Each subset's trace equals `run` on those sensors alone (classes created included), and
+    each sensor's windows are measured once for all the subsets without an event."""
+    from terrainest.frontend import SensorFrontEnd
+
+    recs = _faulty_course(903)
+    subsets = [("s1",), ("s2",), ("s1", "s2")]
+    want = {sub: fitted.run({s: recs[s] for s in sub}) for sub in subsets}
+    calls = []
+    measure = SensorFrontEnd.measure
+    monkeypatch.setattr(SensorFrontEnd, "measure",
+                        lambda fe, blocks, t: calls.append(blocks.shape[0]) or measure(fe, blocks, t))
+    got = fitted.run_subsets(recs, subsets + [["s1", "s2"]])
+    assert list(got) == subsets
+    for sub in subsets:
+        np.testing.assert_array_equal(got[sub].probs, want[sub].probs)
+        assert got[sub].hypotheses == want[sub].hypotheses
+        assert [c["name"] for c in got[sub].created] == [c["name"] for c in want[sub].created]
+    n = want[("s1", "s2")].probs.shape[0]
+    assert calls[:2] == [n, n]  # the first measurements of s1 and s2 serve every subset
+    assert all(c < n for c in calls[2:])  # later ones: the rest of a course after an event
+    for bad in ("s1", [()], [("s1", "s3")], [], [("s1", "s1")]):
+        with pytest.raises(ValueError, match="subset"):
+            fitted.run_subsets(recs, bad)
+
+
 def test_clone_and_params_follow_scikit_learn(fitted):
     copy = clone(fitted)
     assert not hasattr(copy, "front_ends_")

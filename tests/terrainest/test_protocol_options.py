@@ -61,9 +61,13 @@ class _FakeEstimator:
     def __init__(self, sensors):
         self.sensors = sensors
         self.fusion_weights_ = {s: 1.0 for s in sensors}
+        self.solo_weights_ = {s: 1.0 for s in sensors}
 
     def fit(self, recordings):
         return self
+
+    def run_subsets(self, recordings, subsets):
+        return {tuple(sub): self.run({s: recordings[s] for s in sub}) for sub in subsets}
 
     def run(self, recordings):
         truth = next(iter(recordings.values()))
