@@ -255,10 +255,7 @@ def test_observers_run_together_give_each_observer_s_own_flags():
 
     rng = np.random.default_rng(5)
     n = 5000
-    y = np.zeros((n, 2))
-    e = rng.normal(size=(n, 2))
-    for t in range(2, n):
-        y[t] = 1.1 * y[t - 1] - 0.4 * y[t - 2] + e[t]
+    y = lfilter([1.0], [1.0, -1.1, 0.4], rng.normal(size=(n, 2)), axis=0)  # AR(2)
     smooth = DisturbanceObserver(engine="scalar").fit([y[:2000]])
     rough = DisturbanceObserver(engine="scalar").fit([3.0 * y[:2000] + rng.normal(size=(2000, 2))])
     other = DisturbanceObserver(engine="numpy").fit([y[:2000]])
