@@ -14,7 +14,11 @@ the filtered accuracy is scored:
 - ``flatline``: fraction of time each channel reads a rail value (0.2-2 s runs);
 - ``drift``: bias drift in channel standard deviations per minute (linear ramp).
 
-Level 0 of every kind is the clean condition (scored once). Metrics per level: steady-state
+Level 0 of every kind is the clean condition (scored once). Then each scheduled fault kind
+(offset, gain, drift, stuck, flat line, dropout at one reference size) from a third of every
+course to its end, on one sensor and on both (`terrainest.evaluation.fault_sweep`): the fused
+accuracy beside the healthy sensor alone, and how often the belief is confidently wrong when
+both fail. Metrics per level: steady-state
 filtered accuracy (windows at least ``settle`` s after a switch; `BeliefTrace.accuracy`) of the
 fused estimator and of each sensor filtered alone.
 
@@ -116,7 +120,7 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
         train_seconds: float | None = None, n_courses: int | None = None,
         course_seconds: float | None = None, levels: dict[str, Sequence[float]] | None = None,
         settle: float = 3.0, train_recordings: int = 1,
-        progress: bool = False) -> dict[str, Any]:
+        scheduled: Sequence[str] | None = None, progress: bool = False) -> dict[str, Any]:
     """Run the fault-degradation study; returns plain JSON-ready numbers.
 
     Parameters
@@ -140,6 +144,9 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
         Recordings the training seconds of every terrain are split over, each its own draw of
         the terrain (seeds ``1000 + seed + 100 i``, as the ``filter`` protocol, whose default
         is 6; here 1, the setup the figures in ``docs/protocols.md`` were measured with).
+    scheduled : sequence of str, optional
+        Scheduled fault kinds for ``one_sensor`` and ``both_sensors`` (default every kind of
+        `terrainest.evaluation.fault_sweep.REFERENCE_SIZES`).
     progress : bool
         Print one line per kind.
 
@@ -147,12 +154,15 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
     -------
     dict
         ``curves[kind] = {"levels", "unit", "fused", "leg", "whisker"}`` (accuracy per level),
-        ``clean`` (level-0 accuracies), ``windows_scored`` and ``setup``.
+        ``clean`` (level-0 accuracies), ``one_sensor`` and ``both_sensors`` (scheduled faults
+        from a third of every course on; `terrainest.evaluation.fault_sweep`),
+        ``windows_scored`` and ``setup``.
     """
     from terrainest.estimator import TerrainEstimator
     from terrainest.evaluation.common import (check_train_recordings, check_train_seconds,
                                               simulated_courses, training_recordings,
                                               training_seeds)
+    from terrainest.evaluation.fault_sweep import sweep
     from terrainest.physics.terrain import TERRAINS
 
     known = tuple(t for t in TERRAINS if t != "carpet") if known is None else tuple(known)
@@ -178,12 +188,16 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
         if progress:
             print(f"faults: {kind:9s} " + "  ".join(f"{lv:g}:{a:.3f}" for lv, a in
                                                      zip(curves[kind]["levels"], curves[kind]["fused"])))
+    scheduled = sweep(est, courses, known, settle=settle, kinds=scheduled)
     return {
         "clean": clean,
         "curves": curves,
+        "one_sensor": scheduled["one_sensor"],
+        "both_sensors": scheduled["both_sensors"],
         "windows_scored": windows,
         "setup": {"known": list(known), "train_seconds": train_seconds,
                   "train_recordings": n_recordings, "courses": n_courses,
                   "course_seconds": course_seconds, "settle_s": settle, "seed": seed,
-                  "window_s": est.window, "fusion_weights": est.fusion_weights_},
+                  "window_s": est.window, "fusion_weights": est.fusion_weights_,
+                  "scheduled_sizes": scheduled["sizes"]},
     }

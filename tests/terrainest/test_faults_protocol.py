@@ -22,7 +22,8 @@ def tiny(tmp_path_factory):
         # course scores some 40 windows, so a single segment called new moves the figure by
         # a quarter)
         yield faults.run(seed=0, known=KNOWN, train_seconds=60.0, n_courses=3, course_seconds=40.0,
-                         levels={"dropout": (0.5,), "flatline": (0.9,), "drift": (20.0,)})
+                         levels={"dropout": (0.5,), "flatline": (0.9,), "drift": (20.0,)},
+                         scheduled=("offset", "dropout"))
     finally:
         mp.undo()
 
@@ -31,7 +32,7 @@ def tiny(tmp_path_factory):
 # minute): slow tests, which `.ci/run` runs too.
 @pytest.mark.slow
 def test_structure_is_json_ready(tiny):
-    assert set(tiny) == {"clean", "curves", "windows_scored", "setup"}
+    assert set(tiny) == {"clean", "curves", "one_sensor", "both_sensors", "windows_scored", "setup"}
     assert set(tiny["curves"]) == {"dropout", "flatline", "drift"}
     for kind, curve in tiny["curves"].items():
         assert curve["levels"][0] == 0.0 and curve["levels"] == sorted(curve["levels"])
@@ -56,9 +57,31 @@ def test_accuracy_degrades_with_fault_level(tiny):
     assert tiny["curves"]["drift"]["fused"][-1] < clean - 0.1
 
 
+@pytest.mark.slow
+def test_one_sensor_lost_loses_its_vote_and_both_lost_are_never_confidently_wrong(tiny):
+    """Scheduled faults from a third of each course on: a sensor whose samples are all lost
+    leaves the fused belief to the other (the fused figure is the healthy sensor's); with
+    both lost nothing is called with confidence; every figure is a share."""
+    assert set(tiny["one_sensor"]) == set(tiny["both_sensors"]) == {"offset", "dropout"}
+    assert tiny["setup"]["scheduled_sizes"] == {"offset": 1.0, "dropout": None}
+    for kind, per in tiny["one_sensor"].items():
+        assert set(per) == {"leg", "whisker"}
+        for fig in per.values():
+            assert set(fig) == {"fused", "healthy_alone"}
+            assert all(0.0 <= v <= 1.0 for v in fig.values())
+    for sensor, fig in tiny["one_sensor"]["dropout"].items():
+        assert fig["fused"] >= fig["healthy_alone"] - 0.05, sensor
+    assert tiny["both_sensors"]["dropout"]["confident_wrong"] == 0.0
+    assert 0.0 <= tiny["both_sensors"]["offset"]["confident_wrong"] <= 1.0
+
+
 def test_arguments_are_checked():
     with pytest.raises(ValueError, match="unknown fault kinds"):
         faults.run(known=KNOWN, levels={"gremlins": (0.1,)})
     with pytest.raises(ValueError, match="at least two terrains"):
         faults.run(known=("floor",))
+    from terrainest.evaluation.fault_sweep import sweep
+
+    with pytest.raises(ValueError, match="unknown fault kinds"):
+        sweep(None, [], KNOWN, settle=3.0, kinds=("gremlins",))
     assert np.all(np.diff(faults.FAULT_LEVELS["dropout"]) > 0) and faults.FAULT_LEVELS["dropout"][-1] == 0.5
