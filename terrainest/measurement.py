@@ -37,6 +37,7 @@ from terrainest.filters.likelihood import posterior_to_loglik
 from terrainest.models._validation import check_labels, check_panel
 from terrainest.models.novelty import (ClassGaussians, class_gaussians,
                                        squared_mahalanobis_to_classes)
+from terrainest.models.runs import between_run_covariance, run_counts, widen
 from terrainest.models.spectral import spectral_features
 
 __all__ = ["FeatureNovelty", "SensorModel", "cut_gaps", "fill_gaps", "valid_fraction"]
@@ -300,7 +301,11 @@ class FeatureNovelty:
             Recording of each row. A class seen in two or more recordings has its recordings
             (not its windows) split into the halves, so its held-out scores are those of a run
             the class Gaussians have not seen: on real terrain one run differs from another
-            more than windows of one run do, and the law of known scores must cover that.
+            more than windows of one run do, and the law of known scores must cover that. A
+            class seen in one recording, where others are seen in several, borrows their
+            run-to-run spread: its Gaussian is widened by the covariance of their run means
+            (`terrainest.models.runs`) and its windows are judged by the law of their
+            held-out-by-recording scores.
         """
         self._check_params()
         rng = as_generator(self.random_state)
@@ -321,10 +326,16 @@ class FeatureNovelty:
             raise ValueError("the novelty model needs whole windows of at least two known terrains")
         self.scaler_ = StandardScaler().fit(F[full])
         Z = self.scaler_.transform(F)
-        self.gaussians_ = _class_gaussians(Z[full], y[full], self.classes_, self.ridge)
+        # a class seen in one recording gets the other classes' run-to-run spread (models.runs)
+        single = run_counts(y[full], recordings[full], self.classes_) < 2
+        between = between_run_covariance(Z[full], y[full], recordings[full], self.classes_)
+        self.gaussians_ = widen(_class_gaussians(Z[full], y[full], self.classes_, self.ridge),
+                                single, between)
         halves = _halves(y, groups, recordings, rng)
-        scores, nearest = self._held_out_scores(Z, y, full, halves)
-        self._fit_score_laws(scores, nearest, valid, rng)
+        scores, nearest = self._held_out_scores(Z, y, full, halves, single, between)
+        borrowed = single & (between is not None)
+        self._fit_score_laws(scores, nearest, valid, rng, borrowed,
+                             np.isin(y, self.classes_[~single]))
         return self
 
     def _check_params(self) -> None:
@@ -336,24 +347,29 @@ class FeatureNovelty:
             raise ValueError(f"per_class must be True or False, got {self.per_class!r}")
 
     def _held_out_scores(self, Z: np.ndarray, y: np.ndarray, full: np.ndarray,
-                         halves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                         halves: np.ndarray, single: np.ndarray,
+                         between: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """Scores (n,) and nearest classes (n,) of every row by Gaussians fitted on the other
-        half (`halves`, bool (n,)) of the rows (in-sample where a half lacks a class)."""
+        half (`halves`, bool (n,)) of the rows (in-sample where a half lacks a class), the
+        `single` classes widened by `between` as the final Gaussians are."""
         scores = np.full(len(y), np.nan)
         nearest = np.zeros(len(y), dtype=int)
         for part in (halves, ~halves):
             train = ~part & full
             if all(np.sum(y[train] == k) >= 2 for k in self.classes_) and part.any():
-                g = _class_gaussians(Z[train], y[train], self.classes_, self.ridge)
+                g = widen(_class_gaussians(Z[train], y[train], self.classes_, self.ridge),
+                          single, between)
                 scores[part], nearest[part] = _nearest_score(g, Z[part])
         if not np.isfinite(scores[full]).any():
             scores[full], nearest[full] = _nearest_score(self.gaussians_, Z[full])
         return scores, nearest
 
     def _fit_score_laws(self, scores: np.ndarray, nearest: np.ndarray, valid: np.ndarray,
-                        rng: np.random.Generator) -> None:
+                        rng: np.random.Generator, borrowed: np.ndarray,
+                        cross: np.ndarray) -> None:
         """The law of known scores at every level with at least 20 held-out scores (levels
-        ascending, the whole-window law last)."""
+        ascending, the whole-window law last); `borrowed` classes (K,) and `cross` rows (n,)
+        as in `_fit_whole_laws`."""
         levels = [lv for lv in NOVELTY_LEVELS if lv < _FULL] + [_FULL]
         bins = np.searchsorted(levels, valid + 1e-9, side="right") - 1
         kept, cut_scores = [], []
@@ -362,7 +378,8 @@ class FeatureNovelty:
             if sc.size < 20:
                 continue
             if lv == _FULL:
-                self._fit_whole_laws(sc, scores, nearest, (bins == b) & np.isfinite(scores), rng)
+                self._fit_whole_laws(sc, scores, nearest, (bins == b) & np.isfinite(scores), rng,
+                                     borrowed, cross)
             else:
                 # cut windows' scores are a mixture (a splice across a large swing inflates
                 # some by orders of magnitude): a kernel density of their logarithm
@@ -379,12 +396,20 @@ class FeatureNovelty:
             self.cut_bandwidth_[i] = _silverman(x)
 
     def _fit_whole_laws(self, sc: np.ndarray, scores: np.ndarray, nearest: np.ndarray,
-                        whole: np.ndarray, rng: np.random.Generator) -> None:
+                        whole: np.ndarray, rng: np.random.Generator, borrowed: np.ndarray,
+                        cross: np.ndarray) -> None:
         """The score's law on whole known windows (scores `sc`, rows `whole`), pooled and by
-        nearest class."""
+        nearest class. A `borrowed` class (seen in one recording, its Gaussian widened by the
+        run-to-run spread) is judged by the law of the `cross` rows' scores (rows of classes
+        seen in several recordings, held out by recording): its own held-out scores come from
+        its one run, and a new run of it differs as a new run of the other classes does."""
         pooled = _WholeLaw.fit(sc, rng)
         self.score_shape_, self.score_scale_ = pooled.shape, pooled.scale
-        laws = [_WholeLaw.fit(scores[whole & (nearest == k)], rng)
+        across = whole & cross
+        across_law = (_WholeLaw.fit(scores[across], rng)
+                      if borrowed.any() and across.sum() >= MIN_CLASS_SCORES else None)
+        laws = [across_law if borrowed[k] and across_law is not None else
+                _WholeLaw.fit(scores[whole & (nearest == k)], rng)
                 if self.per_class and np.sum(whole & (nearest == k)) >= MIN_CLASS_SCORES
                 else pooled for k in range(self.classes_.size)]
         self.class_score_shape_ = np.array([law.shape for law in laws])

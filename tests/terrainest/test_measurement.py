@@ -177,3 +177,42 @@ def test_new_runs_of_known_terrains_are_evidence_against_new_however_runs_vary()
     ratio = model.log_ratio(new_runs)
     assert ratio.mean() < 0 and np.mean(ratio > 0) < 0.3  # here -0.12 and 17%
     assert model.log_ratio(runs(np.array([-8.0, 8, -8, 8]), 2)[0]).mean() > 5  # here 41
+
+
+def test_a_class_of_one_recording_borrows_the_run_to_run_spread_of_the_others():
+    """Runs of a terrain differ by an offset; terrain "c" is trained on one run only, "a" and
+    "b" on four. Without the borrowed spread a new run of "c" lies far out in its one-run
+    Gaussian and is evidence for "new"; with it, new runs of "c" are judged as new runs of the
+    others are, and a far terrain stays strong evidence for "new"."""
+    from terrainest.measurement import FeatureNovelty
+    from terrainest.models.runs import between_run_covariance, run_counts, widen
+
+    rng = np.random.default_rng(1)
+
+    def runs(center, n_runs, n=150):
+        parts = [center + rng.normal(0, 1.0, 4) + rng.normal(0, 0.3, (n, 4)) for _ in range(n_runs)]
+        return np.concatenate(parts), np.repeat(np.arange(n_runs), n)
+
+    centers = {"a": np.zeros(4), "b": np.full(4, 6.0), "c": np.array([6.0, -6, 6, -6])}
+    F, y, rec = [], [], []
+    for i, (k, c) in enumerate(centers.items()):
+        f, g = runs(c, 1 if k == "c" else 4)
+        F.append(f)
+        y += [k] * len(f)
+        rec.append(g + 10 * i)
+    F, y, rec = np.concatenate(F), np.array(y), np.concatenate(rec)
+    classes = np.array(["a", "b", "c"])
+    assert run_counts(y, rec, classes).tolist() == [4, 4, 1]
+    B = between_run_covariance(F, y, rec, classes)
+    assert 0.2 < np.mean(np.diag(B)) < 3.0  # run offsets of sd 1 (six runs' worth of dof)
+    assert between_run_covariance(F, y, np.zeros(len(y)), classes) is None
+    model = FeatureNovelty(random_state=0).fit(F, y, recordings=rec)
+    within = FeatureNovelty(random_state=0).fit(F, y, recordings=np.where(y == "c", rec, 99))
+    new_c = runs(centers["c"], 6)[0]
+    borrowed = model.log_ratio(new_c)
+    assert borrowed.mean() < 0 and np.mean(borrowed > 0) < 0.2  # here -0.69 and 0%
+    # every class in one recording: nothing to borrow, the one-run law calls new runs new
+    assert within.log_ratio(new_c).mean() > 5  # here +40 nats, every window above 0
+    assert model.log_ratio(runs(np.array([-8.0, 8, -8, 8]), 2)[0]).mean() > 5
+    g = model.gaussians_
+    assert widen(g, np.zeros(3, dtype=bool), B) is g and widen(g, np.ones(3, dtype=bool), None) is g
