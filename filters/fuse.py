@@ -18,13 +18,13 @@ takes the filtered belief of the last window and every sensor's `WindowMeasureme
    hypothesis gets the same value, the window's novelty entry: how unlike every known class it
    looks), so the tempered row becomes ``log((1 - f^) exp(row) + f^ exp(novelty))`` with ``f^``
    the predicted probability of a fault. A window unlike anything known that only one sensor
-   sees is then explained by that sensor's fault or by a new terrain, by their priors: entering
-   a fault is likelier than entering a new terrain, and two sensors failing together is not
-   (see `fault_prior`). The health belief is kept per sensor apart from the terrain (an
-   assumed-density filter, as the looks). `TerrainEstimator` does not use it: with novelty as
-   the only evidence of a fault, a fault and a new terrain that one sensor sees differ only by
-   their priors, and no one prior serves the simulated and the real protocols
-   (docs/defaults.md, "Sensor health");
+   reads so is explained by that sensor's fault or by a new terrain that looks known to the
+   others; `fault_prior` puts the fault's prior between the two from the sensors' look-alike
+   probabilities, so that a lone departure of the sensor that a new terrain rarely moves alone
+   is a fault, and of the one it often moves alone a new terrain. The health belief is kept
+   per sensor and hypothesis (``P(faulty | z)``: a sensor read as faulty on the known terrain
+   the others read is healthy under "new", and the two stay apart), carried along the terrain
+   transitions as an interacting-multiple-model merge;
 5. the tempered rows are summed and the sum corrects ``p^`` by `terrainest.filters.forward_step`
    (the same correction `hmm_filter` and `TerrainFilter` use); each sensor's fault probability
    is the posterior mean of its fault probability given the hypothesis.
@@ -45,7 +45,7 @@ from terrainest.filters.likelihood import floor_loglik
 from terrainest.filters.looks import new_loglik, predict_look_counts, predict_looks, urn_looks
 
 __all__ = ["WindowMeasurement", "FusionParams", "FusionState", "WindowTerms", "fuse_terms",
-           "fuse_step", "FusionFilter", "missing_measurement", "fault_prior"]
+           "fuse_step", "FusionFilter", "missing_measurement", "fault_prior", "fault_probabilities"]
 
 
 class WindowMeasurement(NamedTuple):
@@ -106,7 +106,7 @@ class FusionParams(NamedTuple):
         Windows the pooled observer finds less reliable than this give no novelty evidence.
     fault_entry : float
         Probability per window that a healthy sensor becomes faulty (0: sensors are always
-        healthy, and the step is the one without health).
+        healthy, and the step is the one without health; `fault_prior`).
     fault_stay : float
         Probability per window that a faulty sensor stays faulty.
     """
@@ -124,22 +124,48 @@ class FusionParams(NamedTuple):
     fault_stay: float = 0.0
 
 
-def fault_prior(transition: np.ndarray, n_sensors: int) -> tuple[float, float]:
-    """``(fault_entry, fault_stay)`` for `n_sensors` sensors under a terrain `transition` whose
-    last state is "new".
+def fault_prior(transition: np.ndarray, look_alikes: Mapping[str, float]) -> tuple[float, float]:
+    """``(fault_entry, fault_stay)`` for sensors with the given look-alike probabilities under a
+    terrain `transition` whose last state is "new".
 
-    A fault is entered with probability ``sqrt(e)``, ``e`` the mean probability of entering
-    "new" from a known terrain, and lasts as a terrain does (the mean probability of staying on
-    a known one). So one sensor departing from everything known is likelier faulty
-    (``sqrt(e) > e``) and two departing together likelier on a new terrain (``e > sqrt(e)^2``
-    ties; a third tips it). With one sensor a fault and a new terrain cannot be told apart, and
-    there is no fault prior: ``(0, 0)``.
+    A new terrain, entered with probability ``e`` per window from a known one (the mean over the
+    known terrains), moves sensor ``s`` alone (``s`` sees it as new, every other sensor as the
+    known terrain the robot is on, one of ``K``) with probability ``l_s = (1 - rho_s)
+    prod_{o != s} rho_o / K``, ``rho`` the look-alike probabilities (`terrainest.filters.look_prior`).
+    A sensor's fault is the other explanation of a lone departure, and a simpler one: under
+    "new" the other sensors' looks of the never-seen terrain are learnt over the visit, which
+    costs about ``log n`` nats after ``n`` windows (the Polya urn's predictive), while under a
+    fault they read the terrain itself. So a lone departure of ``n`` windows is a fault once
+    ``n > l_s / (fault_entry / e)``. The fault is entered with probability ``e sqrt(l_min
+    l_max) / n_visit``, ``n_visit = 1 / (1 - a)`` the mean windows of a visit to a terrain (``a``
+    the mean probability of staying on a known one): a lone departure of the sensor that a new
+    terrain rarely moves alone becomes a fault after ``n_visit sqrt(l_min / l_max)`` windows,
+    one of the sensor it often moves alone only after ``n_visit sqrt(l_max / l_min)``, and with
+    equal look-alikes after a visit's mean length. Several sensors departing together are a new
+    terrain (two faults at once cost the square). A fault ends as rarely as one begins
+    (``fault_stay = 1 - fault_entry``); the health belief comes back on the evidence of windows
+    the sensor reads as the others do. With fewer than two sensors a fault and a new terrain
+    cannot be told apart: ``(0, 0)``.
+
+    Parameters
+    ----------
+    transition : ndarray, shape (H, H)
+        Row-stochastic, the last state "new".
+    look_alikes : dict of str -> float
+        Per sensor, the probability in [0, 1] that a new terrain looks like a known one to it.
     """
     A = np.asarray(transition, dtype=float)
-    if n_sensors < 2 or A.shape[0] < 2:
+    rho = np.array([float(v) for v in look_alikes.values()])
+    if rho.size < 2 or A.shape[0] < 2:
         return 0.0, 0.0
+    if not np.all((rho >= 0) & (rho <= 1)):
+        raise ValueError(f"look-alike probabilities must be in [0, 1], got {dict(look_alikes)!r}")
     known = np.arange(A.shape[0] - 1)
-    return float(np.sqrt(A[known, -1].mean())), float(A[known, known].mean())
+    lone = np.array([(1.0 - rho[i]) * np.prod(np.delete(rho, i) / known.size)
+                     for i in range(rho.size)])
+    visit = 1.0 / max(1.0 - float(A[known, known].mean()), 1e-12)
+    entry = float(A[known, -1].mean() * np.sqrt(lone.min() * lone.max()) / visit)
+    return entry, 1.0 - entry
 
 
 class WindowTerms(NamedTuple):
@@ -156,15 +182,16 @@ class WindowTerms(NamedTuple):
     faulty : dict of str -> ndarray (H,)
         Per sensor in the health model: the probability that it is faulty given each
         hypothesis and the window; a sensor not in it keeps its predicted fault probability.
-    predicted_faults : dict of str -> float
-        Every sensor's predicted fault probability (the health model only).
+    predicted_faults : dict of str -> ndarray (H,)
+        Every sensor's predicted fault probability given each hypothesis (the health model
+        only).
     """
 
     total: np.ndarray | None
     rows: dict[str, np.ndarray]
     weights: dict[str, float]
     faulty: dict[str, np.ndarray] = {}
-    predicted_faults: dict[str, float] = {}
+    predicted_faults: dict[str, np.ndarray] = {}
 
 
 class FusionState(NamedTuple):
@@ -179,14 +206,21 @@ class FusionState(NamedTuple):
         belief over the held look (`look_memory`).
     terms : WindowTerms or None
         How the step that made this state was composed (None before any step).
-    faults : dict of str -> float, or None
-        Per sensor, the probability that it is faulty (None or a missing sensor: 0).
+    faults : dict of str -> ndarray (H,), or None
+        Per sensor, the probability that it is faulty given each hypothesis (None or a missing
+        sensor: 0); `fault_probabilities` gives the marginal.
     """
 
     probs: np.ndarray
     looks: dict[str, np.ndarray]
     terms: WindowTerms | None = None
-    faults: dict[str, float] | None = None
+    faults: dict[str, np.ndarray] | None = None
+
+
+def fault_probabilities(state: FusionState) -> dict[str, float]:
+    """Each sensor's probability of being faulty after the state's window (empty without the
+    health model)."""
+    return {s: float(np.clip(state.probs @ f, 0.0, 1.0)) for s, f in (state.faults or {}).items()}
 
 
 def _reliability(m: WindowMeasurement, predicted: np.ndarray, new_terrain: bool) -> tuple[float, float]:
@@ -259,7 +293,7 @@ def fuse_terms(state: FusionState, measurements: Mapping[str, WindowMeasurement]
             contribution[-1], log_q = new_loglik(q_pred, contribution)
             looks[s] = looks[s] + w * np.exp(log_q) if params.look_mix is not None else log_q
             ll[-1] = new_loglik(q_pred, ll)[0]  # the sensor's own view, untempered
-        if w > 0 and predicted_faults.get(s, 0.0) > 0 and np.isfinite(novelty):
+        if w > 0 and s in predicted_faults and np.isfinite(novelty):
             contribution, faulty[s] = _with_fault(contribution, novelty, predicted_faults[s])
         rows[s], weights[s] = ll, w
         if w > 0:
@@ -270,21 +304,32 @@ def fuse_terms(state: FusionState, measurements: Mapping[str, WindowMeasurement]
 
 
 def _predicted_faults(state: FusionState, measurements: Mapping[str, WindowMeasurement],
-                      params: FusionParams) -> dict[str, float]:
-    """Every sensor's predicted fault probability (empty without a fault prior)."""
+                      params: FusionParams) -> dict[str, np.ndarray]:
+    """Every sensor's predicted fault probability given each hypothesis, (H,) (empty without a
+    fault prior): the health carried along each terrain transition (an interacting-multiple-model
+    merge of the terrain's predecessors), then the health chain's own step."""
     if params.fault_entry <= 0:
         return {}
+    post, A = state.probs, params.transition
+    predicted = post @ A
     before = dict(state.faults or {})
-    for s in measurements:
-        before.setdefault(s, 0.0)
-    return {s: f * params.fault_stay + (1.0 - f) * params.fault_entry for s, f in before.items()}
+    out = {}
+    for s in {**before, **dict.fromkeys(measurements)}:
+        f = before.get(s)
+        carried = np.zeros(post.size) if f is None else \
+            np.divide((post * f) @ A, predicted, out=np.zeros(post.size), where=predicted > 0)
+        out[s] = np.clip(carried * params.fault_stay + (1.0 - carried) * params.fault_entry, 0.0, 1.0)
+    return out
 
 
-def _with_fault(contribution: np.ndarray, novelty: float, fault: float) -> tuple[np.ndarray, np.ndarray]:
-    """A sensor's tempered row under its health: ``log((1 - f) exp(row) + f exp(novelty))``, and
-    the probability that it is faulty given each hypothesis (both (H,))."""
-    healthy = np.log1p(-fault) + contribution
-    bad = np.log(fault) + novelty
+def _with_fault(contribution: np.ndarray, novelty: float,
+                fault: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A sensor's tempered row under its health, ``log((1 - f_h) exp(row_h) + f_h exp(novelty))``
+    with ``f_h`` its predicted fault probability given hypothesis ``h``, and the probability
+    that it is faulty given each hypothesis and the window (both (H,))."""
+    with np.errstate(divide="ignore"):  # a sensor certainly faulty (or healthy): a branch is -inf
+        healthy = np.log1p(-fault) + contribution
+        bad = np.log(fault) + novelty
     row = np.logaddexp(healthy, bad)
     return row, np.exp(bad - row)
 
@@ -314,7 +359,7 @@ def fuse_step(state: FusionState, measurements: Mapping[str, WindowMeasurement],
     faults = None
     if terms.predicted_faults:
         faults = dict(terms.predicted_faults)
-        faults.update({s: float(step.probs @ f) for s, f in terms.faulty.items()})
+        faults.update(terms.faulty)
     return FusionState(step.probs, looks, terms, faults), step.log_normaliser
 
 
@@ -362,5 +407,7 @@ class FusionFilter:
         grown = np.concatenate([p[:-1], p[-1:], [0.0]]) if params.new_terrain else np.append(p, 0.0)
         self.params = params._replace(transition=A)
         self.prior = stationary_distribution(A)
-        self.state = FusionState(grown, {}, None, self.state.faults)
+        faults = {s: np.concatenate([f[:-1], f[-1:], f[-1:]]) if params.new_terrain else
+                  np.append(f, 0.0) for s, f in (self.state.faults or {}).items()}
+        self.state = FusionState(grown, {}, None, faults or None)
         return self

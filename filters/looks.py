@@ -33,7 +33,6 @@ the per-window look-alike mixture, so the first window on a new terrain is score
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import logsumexp
 
 __all__ = ["look_prior", "predict_looks", "new_loglik", "predict_look_counts", "urn_looks"]
 
@@ -113,7 +112,10 @@ def new_loglik(log_q_pred: np.ndarray, loglik_looks: np.ndarray) -> tuple[float,
         ``log q^ + l - loglik`` (a normalised log belief).
     """
     a = log_q_pred + loglik_looks
-    ll = float(logsumexp(a))
+    top = float(a.max())
+    if not np.isfinite(top):  # every look impossible (-inf), or one certain (+inf)
+        return top, np.full(a.shape, 0.0 if top > 0 else -np.inf)
+    ll = top + float(np.log(np.exp(a - top).sum()))  # scipy's logsumexp costs 0.5 ms a call here
     return ll, a - ll
 
 

@@ -47,6 +47,9 @@ class BeliefTrace:
         Whether the belief carries information from the sensors: some sensor gave evidence at
         or before the window, and the belief is not (yet) back at the terrain process's prior.
         None: every window is informed.
+    health : dict of str -> ndarray, shape (n_windows,)
+        Each sensor's filtered probability of being healthy after each window (1 throughout
+        without the health model: one sensor, or ``sensor_health=False``).
     """
 
     t: np.ndarray
@@ -62,6 +65,7 @@ class BeliefTrace:
     events: list[dict[str, Any]] = field(default_factory=list)
     created: list[dict[str, Any]] = field(default_factory=list)
     informed: np.ndarray | None = None
+    health: dict[str, np.ndarray] = field(default_factory=dict)
 
     def _scored(self, settle: float) -> np.ndarray:
         return (self.truth != "") & (self.time_since_switch() >= settle)
@@ -141,4 +145,6 @@ def trace_from_rows(t: np.ndarray, truth: np.ndarray, rows: list[dict], sensors:
         events=[e for r in rows for e in r.get("events", [r["event"]]) if e is not None],
         created=list(created or []),
         informed=np.array([r.get("informed", True) for r in rows], dtype=bool),
+        health={s: np.array([1.0 - (r.get("faults") or {}).get(s, 0.0) for r in rows])
+                for s in sensors},
     )

@@ -223,18 +223,20 @@ def _filter_rows(est: Any, clean: dict, faulty: dict, known: list[str],
     return rows, traces
 
 
-def _belief_figures(out: Path, traces: dict, faulty: dict) -> Path:
-    """The fused belief over the faulty and the clean course; returns the faulty figure's path."""
+def _belief_figures(out: Path, traces: dict, faulty: dict, with_health: bool) -> Path:
+    """The fused belief over the faulty and the clean course (with each sensor's health when
+    the estimator infers it); returns the faulty figure's path."""
     from terrainest.plotting import plot_belief
 
     tr = traces[(FAULTY, "fused")]
     fig = plot_belief(tr.t, tr.probs, tr.hypotheses, out / "belief_faults.png", truth=tr.truth,
                       faults={s: r.meta.get("faults", []) for s, r in faulty.items()},
-                      events=tr.events,
+                      events=tr.events, health=tr.health if with_health else None,
                       title=f"fused belief (leg + whisker), {FAULTY} on both sensors")
     tr = traces[("clean", "fused")]
     plot_belief(tr.t, tr.probs, tr.hypotheses, out / "belief_clean.png", truth=tr.truth,
-                events=tr.events, title="fused belief (leg + whisker), clean sensors")
+                events=tr.events, health=tr.health if with_health else None,
+                title="fused belief (leg + whisker), clean sensors")
     return fig
 
 
@@ -387,7 +389,7 @@ def run_demo(out: "str | Path" = "terrainest-demo", *, quick: bool = False, seed
     say(f"[3/5] a {cfg['course_seconds']:g} s course with switches, {novel}, dropout and bumps")
     course, clean, faulty = _course(known, novel, cfg["course_seconds"], seed)
     rows, traces = _filter_rows(fit.estimator, clean, faulty, known, settle=3.0)
-    fig_belief = _belief_figures(out, traces, faulty)
+    fig_belief = _belief_figures(out, traces, faulty, fit.estimator.sensor_health)
     stamps.append(time.perf_counter())
     say("[4/5] seed A Table 2 on the leg data (reservoir network vs SD and metrology)")
     sa = _seed_a_part(out, _by_terrain(train), _by_terrain(test), seed)

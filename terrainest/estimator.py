@@ -100,6 +100,14 @@ class TerrainEstimator(BaseEstimator):
     look_alike : dict of str -> float, optional
         Per sensor, the probability that a never-seen terrain looks known to it; default
         `DEFAULT_LOOK_ALIKE` for the default sensors, 0.5 for others.
+    sensor_health : bool
+        With two or more sensors, infer each sensor's health (healthy / faulty) with the
+        terrain: a faulty sensor's windows say nothing about the terrain, so a sensor that
+        alone reads what the others do not (an offset or a drift of its signal) loses its vote
+        (`terrainest.filters.fuse`, `fault_prior`); `BeliefTrace.health` reports it. Off by
+        default: without evidence of a fault of its own, a new terrain that only one sensor
+        tells apart is then often taken for that sensor's fault (docs/defaults.md,
+        `sensor_health`).
     look_memory : float
         Probability that a never-seen terrain's held look is kept from window to window (needs
         ``look_mix=None``).
@@ -132,7 +140,7 @@ class TerrainEstimator(BaseEstimator):
     _SAVED = ("sensors", "window", "hop", "new_terrain", "expected_duration", "floor",
               "fusion_weights", "auto_label", "min_new_windows", "retrain_every",
               "max_per_class", "n_folds", "disturbance", "excise", "look_alike", "look_memory",
-              "look_mix", "new_entry_weight", "properties", "random_state", "classes_",
+              "look_mix", "new_entry_weight", "sensor_health", "properties", "random_state", "classes_",
               "sensor_names_", "channels_", "sample_rates_", "front_ends_", "fusion_weights_",
               "solo_weights_", "fusion_check_", "class_properties_", "train_windows_", "run_seed_")
 
@@ -144,7 +152,8 @@ class TerrainEstimator(BaseEstimator):
                  n_folds: int = 3, disturbance: bool = True, excise: bool = True,
                  look_alike: Mapping[str, float] | None = None, look_memory: float = 0.0,
                  look_mix: float | None = 1.0, new_entry_weight: float = 1.0,
-                 properties: Any = None, random_state: Any = None) -> None:
+                 sensor_health: bool = False, properties: Any = None,
+                 random_state: Any = None) -> None:
         self.sensors = sensors
         self.window = window
         self.hop = hop
@@ -163,6 +172,7 @@ class TerrainEstimator(BaseEstimator):
         self.look_memory = look_memory
         self.look_mix = look_mix
         self.new_entry_weight = new_entry_weight
+        self.sensor_health = sensor_health
         self.properties = properties
         self.random_state = random_state
 

@@ -44,6 +44,8 @@ def check_estimator_params(est: Any) -> None:
             raise ValueError(f"{name} must be a positive number of seconds, got {getattr(est, name)!r}")
     if est.hop is not None and not _positive(est.hop):
         raise ValueError(f"hop must be a positive number of seconds, got {est.hop!r}")
+    if not isinstance(est.sensor_health, (bool, np.bool_)):
+        raise ValueError(f"sensor_health must be True or False, got {est.sensor_health!r}")
     if not _positive(est.new_entry_weight):
         raise ValueError(f"new_entry_weight must be a positive number, got {est.new_entry_weight!r}")
     _check_looks(est)

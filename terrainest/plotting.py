@@ -245,7 +245,7 @@ def _created_lines(ax: Any, events: Sequence[dict], lo: float, hi: float) -> Non
 
 
 def belief_caption(hypotheses: Sequence[str], *, faults: bool = False,
-                   truth_only: Sequence[str] = ()) -> str:
+                   truth_only: Sequence[str] = (), health: bool = False) -> str:
     """The caption of a belief figure: what the strips, "new" and created classes mean."""
     lines = ["Top strip: the true terrain. Middle: the fused belief, P(terrain) per window (stacked)."]
     if "new" in hypotheses:
@@ -260,6 +260,9 @@ def belief_caption(hypotheses: Sequence[str], *, faults: bool = False,
                      "class created from it.")
     if faults:
         lines.append("Strips below, one per sensor: sensor loss (grey) and bumps (red) injected there.")
+    if health:
+        lines.append("Black line in each sensor's strip: the filter's probability that the sensor is "
+                     "healthy (strip top: 1, bottom: 0).")
     return "\n".join(lines)
 
 
@@ -290,10 +293,11 @@ def _belief_axes(n_caption_lines: int, with_truth: bool, n_strips: int) -> tuple
 def belief_figure(t: Any, probs: Any, hypotheses: Sequence[str], *,
                   truth: Sequence[str] | None = None,
                   faults: "Mapping[str, Sequence[dict]] | Sequence[dict] | None" = None,
-                  events: Sequence[dict] | None = None, title: str = "", note: str = "") -> Any:
+                  events: Sequence[dict] | None = None, title: str = "", note: str = "",
+                  health: Mapping[str, Any] | None = None) -> Any:
     """The belief over time as stacked hypothesis probabilities, with strips for the true
-    terrain (above) and each sensor's faults (below), a legend entry per terrain shown and a
-    caption (`belief_caption`, then `note`).
+    terrain (above) and each sensor's faults and health (below), a legend entry per terrain
+    shown and a caption (`belief_caption`, then `note`).
 
     Parameters
     ----------
@@ -310,13 +314,20 @@ def belief_figure(t: Any, probs: Any, hypotheses: Sequence[str], *,
         The trace's events; created classes (``kind="created"``, ``t``) get a dotted line.
     title, note : str
         Title; a last caption line.
+    health : dict of str -> array (n,), optional
+        Per sensor, the probability that it is healthy per window (`BeliefTrace.health`), drawn
+        as a line in its strip.
     """
     t, p, names = np.asarray(t, dtype=float), np.asarray(probs, dtype=float), list(hypotheses)
     truth = None if truth is None else np.asarray(truth).astype(str)
     truth_only = [] if truth is None else sorted({x for x in truth.tolist() if x} - set(names))
     colours = terrain_colours(names + truth_only)
     strips = _sensor_faults(faults)
-    caption = belief_caption(names, faults=bool(strips), truth_only=truth_only)
+    has_faults = bool(strips)
+    health = {str(k): np.asarray(v, dtype=float) for k, v in (health or {}).items()}
+    for sensor in health:
+        strips.setdefault(sensor, [])
+    caption = belief_caption(names, faults=has_faults, truth_only=truth_only, health=bool(health))
     caption += f"\n{note}" if note else ""
     fig, truth_ax, ax, strip_axes = _belief_axes(caption.count("\n") + 1, truth is not None,
                                                  len(strips))
@@ -332,6 +343,8 @@ def belief_figure(t: Any, probs: Any, hypotheses: Sequence[str], *,
     drawn: set[str] = set()
     for strip, (sensor, fs) in zip(strip_axes, strips.items()):
         drawn |= _fault_strip(strip, sensor, fs, lo, hi)
+        if sensor in health:
+            strip.plot(t, np.clip(health[sensor], 0.0, 1.0), color="k", lw=0.9)
     (truth_ax or ax).set_title(title or "belief over time", fontsize=9)
     top = ax.get_position().y1 if truth_ax is None else truth_ax.get_position().y1
     fig.legend(handles=_belief_handles(names, truth_only, colours, drawn), loc="upper left",
@@ -364,10 +377,11 @@ def _belief_handles(names: Sequence[str], truth_only: Sequence[str], colours: Ma
 def plot_belief(t: Any, probs: Any, hypotheses: Sequence[str], path: "str | os.PathLike", *,
                 truth: Sequence[str] | None = None,
                 faults: "Mapping[str, Sequence[dict]] | Sequence[dict] | None" = None,
-                events: Sequence[dict] | None = None, title: str = "", note: str = "") -> Path:
+                events: Sequence[dict] | None = None, title: str = "", note: str = "",
+                health: Mapping[str, Any] | None = None) -> Path:
     """Write `belief_figure` as a PNG; returns the path."""
     fig = belief_figure(t, probs, hypotheses, truth=truth, faults=faults, events=events, title=title,
-                        note=note)
+                        note=note, health=health)
     return _save(fig, path, tight=False)
 
 

@@ -19,7 +19,8 @@ import numpy as np
 
 from terrainest.autolabel import AutoLabeler, Proposal
 from terrainest.catalogue import PROPERTY_NAMES
-from terrainest.filters.fuse import FusionFilter, FusionParams, WindowMeasurement
+from terrainest.filters.fuse import (FusionFilter, FusionParams, WindowMeasurement, fault_prior,
+                                     fault_probabilities)
 from terrainest.filters.hmm import sticky_transition_matrix
 from terrainest.filters.properties import PropertyFilter
 from terrainest.frontend import BlockStream
@@ -90,10 +91,14 @@ class Session:
                                      dt=est.hop_seconds,
                                      new_state=len(self.classes) if est.new_terrain else None,
                                      new_entry_weight=est.new_entry_weight)
+        looks = {s: fe.look_prior() for s, fe in self.front_ends.items()}
+        entry = stay = 0.0
+        if est.sensor_health and est.new_terrain and all(q is not None for q in looks.values()):
+            entry, stay = fault_prior(A, {s: 1.0 - float(np.exp(q[-1])) for s, q in looks.items()})
         return FusionParams(transition=A, new_terrain=est.new_terrain, floor=est.floor,
                             weights=dict(est.fusion_weights_),
                             solo_weights=dict(est.solo_weights_),
-                            look_priors={s: fe.look_prior() for s, fe in self.front_ends.items()},
+                            look_priors=looks, fault_entry=entry, fault_stay=stay,
                             look_mix=est.look_mix, look_memory=float(est.look_memory),
                             novelty_min_reliability=NOVELTY_MIN_RELIABILITY)
 
@@ -130,7 +135,8 @@ class Session:
                 "events": events, "informed": informed,
                 "property_mean": self.property_filter.mean.copy(),
                 "property_std": self.property_filter.std.copy(),
-                "loglik": terms.rows, "weight": terms.weights}
+                "loglik": terms.rows, "weight": terms.weights,
+                "faults": fault_probabilities(self.filter.state)}
 
     def advance_window(self, measurements: Mapping[str, WindowMeasurement],
                        windows: Mapping[str, np.ndarray], k: int, t: float) -> dict[str, Any]:

@@ -129,7 +129,7 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
         Master seed (training data, courses, faults).
     quick : bool
         Smaller study with the same fault kinds and the same shape of curves: 120 s of
-        training per terrain, 3 courses of 90 s, 3 levels per kind (`QUICK_FAULT_LEVELS`),
+        training per terrain, 2 courses of 90 s, 3 levels per kind (`QUICK_FAULT_LEVELS`),
         unless given.
     known : sequence of str, optional
         Known terrains; default the catalogue without ``"carpet"`` (as the filter study).
@@ -141,9 +141,8 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
     settle : float
         Seconds after every switch that are not scored.
     train_recordings : int
-        Recordings the training seconds of every terrain are split over, each its own draw of
-        the terrain (seeds ``1000 + seed + 100 i``, as the ``filter`` protocol, whose default
-        is 6; here 1, the setup the figures in ``docs/protocols.md`` were measured with).
+        Recordings the training seconds of every terrain are split over, each its own draw
+        (seeds ``1000 + seed + 100 i``, as the ``filter`` protocol's 6; here 1).
     scheduled : sequence of str, optional
         Scheduled fault kinds for ``one_sensor`` and ``both_sensors`` (default every kind of
         `terrainest.evaluation.fault_sweep.REFERENCE_SIZES`).
@@ -154,9 +153,8 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
     -------
     dict
         ``curves[kind] = {"levels", "unit", "fused", "leg", "whisker"}`` (accuracy per level),
-        ``clean`` (level-0 accuracies), ``one_sensor`` and ``both_sensors`` (scheduled faults
-        from a third of every course on; `terrainest.evaluation.fault_sweep`),
-        ``windows_scored`` and ``setup``.
+        ``clean`` (level-0 accuracies), ``one_sensor``, ``both_sensors`` and
+        ``no_fault_health_ok`` (`terrainest.evaluation.fault_sweep`), ``windows_scored``, ``setup``.
     """
     from terrainest.estimator import TerrainEstimator
     from terrainest.evaluation.common import (check_train_recordings, check_train_seconds,
@@ -171,7 +169,7 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
     grid = _fault_grid(levels, quick)
     train_seconds = check_train_seconds(train_seconds) or (120.0 if quick else 300.0)
     n_recordings = check_train_recordings(train_recordings)
-    n_courses = int(n_courses or (3 if quick else 6))
+    n_courses = int(n_courses or (2 if quick else 6))
     course_seconds = float(course_seconds or (90.0 if quick else 180.0))
     rng = as_generator(seed)
     train = training_recordings(known, seconds=train_seconds / n_recordings,
@@ -189,15 +187,8 @@ def run(*, seed: int = 0, quick: bool = False, known: Sequence[str] | None = Non
             print(f"faults: {kind:9s} " + "  ".join(f"{lv:g}:{a:.3f}" for lv, a in
                                                      zip(curves[kind]["levels"], curves[kind]["fused"])))
     scheduled = sweep(est, courses, known, settle=settle, kinds=scheduled)
-    return {
-        "clean": clean,
-        "curves": curves,
-        "one_sensor": scheduled["one_sensor"],
-        "both_sensors": scheduled["both_sensors"],
-        "windows_scored": windows,
-        "setup": {"known": list(known), "train_seconds": train_seconds,
-                  "train_recordings": n_recordings, "courses": n_courses,
-                  "course_seconds": course_seconds, "settle_s": settle, "seed": seed,
-                  "window_s": est.window, "fusion_weights": est.fusion_weights_,
-                  "scheduled_sizes": scheduled["sizes"]},
-    }
+    setup = {"known": list(known), "train_seconds": train_seconds, "train_recordings": n_recordings,
+             "courses": n_courses, "course_seconds": course_seconds, "settle_s": settle,
+             "seed": seed, "window_s": est.window, "fusion_weights": est.fusion_weights_,
+             "scheduled_sizes": scheduled.pop("sizes")}
+    return {"clean": clean, "curves": curves, **scheduled, "windows_scored": windows, "setup": setup}

@@ -1,4 +1,5 @@
-"""fuse_step with the sensors' health: one sensor's departure is a fault, two together a new terrain."""
+"""fuse_step with the sensors' health: a lone departure of the sensor that a new terrain rarely
+moves alone is a fault, of the one it often moves alone a new terrain; two together a new terrain."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import numpy as np
 import pytest
 
 from terrainest.filters.fuse import (FusionFilter, FusionParams, WindowMeasurement, fault_prior,
-                                     fuse_step, FusionState)
+                                     fault_probabilities, fuse_step, FusionState)
 from terrainest.filters.hmm import hmm_filter, sticky_transition_matrix
 from terrainest.filters.looks import look_prior
 
@@ -24,37 +25,57 @@ KNOWN_0 = [2.0, -1.0, -1.0, -3.0]
 UNLIKE_ALL = [0.0, 0.0, 0.0, 3.0]  # like nothing known
 
 
-def run(rows_a, rows_b, fault):
-    entry, stay = fault_prior(A, 2) if fault else (0.0, 0.0)
-    prior = look_prior(np.ones(H - 1), 0.5)
-    params = FusionParams(transition=A, floor=0.0, look_priors={"a": prior, "b": prior},
+#: "a" is leg-like (a new terrain mostly looks known to it), "b" whisker-like
+LOOK_ALIKE = {"a": 0.9, "b": 0.5}
+
+
+def run(rows_a, rows_b, fault, look_alike=LOOK_ALIKE):
+    entry, stay = fault_prior(A, look_alike) if fault else (0.0, 0.0)
+    params = FusionParams(transition=A, floor=0.0,
+                          look_priors={s: look_prior(np.ones(H - 1), v) for s, v in look_alike.items()},
                           look_mix=1.0, fault_entry=entry, fault_stay=stay)
     f = FusionFilter(params)
     out = []
     for k, (a, b) in enumerate(zip(rows_a, rows_b)):
         f.update({"a": window(k, a), "b": window(k, b)})
-        out.append((f.posterior, dict(f.state.faults or {})))
+        out.append((f.posterior, fault_probabilities(f.state)))
     return out
 
 
-def test_fault_prior_favours_one_faulty_sensor_over_a_new_terrain_but_not_two():
-    entry, stay = fault_prior(A, 2)
+def test_fault_prior_lies_between_the_sensors_lone_departures():
+    entry, stay = fault_prior(A, LOOK_ALIKE)
     e = A[0, -1]
-    assert e < entry < 1 and entry ** 2 == pytest.approx(e)
-    assert stay == pytest.approx(A[0, 0])
-    assert fault_prior(A, 1) == (0.0, 0.0)
+    K = H - 1  # a new terrain moving one sensor alone, the other reading known class k
+    lone_a, lone_b = (1 - 0.9) * 0.5 / K, (1 - 0.5) * 0.9 / K
+    visit = 1.0 / (1.0 - A[0, 0])  # windows per visit to a terrain
+    assert entry == pytest.approx(e * np.sqrt(lone_a * lone_b) / visit)
+    assert stay == pytest.approx(1.0 - entry)
+    assert fault_prior(A, {"a": 0.9}) == (0.0, 0.0)
+    with pytest.raises(ValueError, match="look-alike"):
+        fault_prior(A, {"a": 0.9, "b": 1.5})
 
 
-def test_one_sensor_unlike_everything_is_faulty_not_a_new_terrain():
-    n = 40
-    with_health = run([KNOWN_0] * n, [UNLIKE_ALL] * n, fault=True)
-    without = run([KNOWN_0] * n, [UNLIKE_ALL] * n, fault=False)
+def test_the_sensor_a_new_terrain_rarely_moves_alone_is_faulty_when_it_departs_alone():
+    # both read class 0, then "a" alone reads unlike everything known
+    rows_a, rows_b = [KNOWN_0] * 20 + [UNLIKE_ALL] * 40, [KNOWN_0] * 60
+    with_health = run(rows_a, rows_b, fault=True)
+    without = run(rows_a, rows_b, fault=False)
     post, faults = with_health[-1]
-    # a new terrain that looks like class 0 to "a" explains the windows too: only the priors
-    # tell the two apart, and a fault is the likelier
-    assert np.argmax(post) == 0 and post[-1] < 0.45
-    assert faults["b"] > 0.9 and faults["a"] < 0.1
+    # a new terrain that looks like class 0 to "b" explains the windows too, at the price of
+    # b's look; the fault is the likelier
+    assert np.argmax(post) == 0 and post[0] > 0.7
+    assert faults["a"] > 0.99 and faults["b"] < 0.01
+    assert min(p[0] for p, _ in with_health[20:]) > 0.5  # never lost to "new" on the way
     assert np.argmax(without[-1][0]) == H - 1  # without health the same windows read as new
+
+
+def test_the_sensor_a_new_terrain_often_moves_alone_departing_alone_is_a_new_terrain():
+    # for a visit's mean length (20 windows) after the departure, not a fault
+    rows_a, rows_b = [KNOWN_0] * 60, [KNOWN_0] * 20 + [UNLIKE_ALL] * 40
+    out = run(rows_a, rows_b, fault=True)
+    visit = int(round(1.0 / (1.0 - A[0, 0])))
+    assert all(np.argmax(p) == H - 1 for p, _ in out[22:20 + visit])
+    assert all(f["b"] < 0.5 for _, f in out[22:20 + visit])
 
 
 def test_both_sensors_unlike_everything_is_a_new_terrain():

@@ -240,3 +240,17 @@ def test_the_report_defines_m_disc_and_row_percentages_and_explains_new(report):
     assert "row percentages" in report
     assert re.search(r'"new" is the belief that the terrain is unlike every trained one', report)
     assert "new_1" in report and "estimator loaded from the cache" in report
+
+
+def test_each_sensors_health_is_a_line_in_its_strip_and_the_caption_says_so():
+    t, probs, truth, faults, events = _belief_inputs()
+    health = {"leg": np.where(t > 12.0, 0.1, 1.0), "whisker": np.ones(t.size)}
+    fig = plotting.belief_figure(t, probs, HYPOTHESES, truth=truth, faults=faults, events=events,
+                                 health=health)
+    axes = _axes_by_label(fig)
+    for sensor, h in health.items():
+        lines = axes[sensor].get_lines()
+        assert len(lines) == 1
+        np.testing.assert_allclose(lines[0].get_ydata(), h)
+    assert "probability that the sensor is healthy" in _caption(fig)
+    assert "healthy" not in _caption(plotting.belief_figure(t, probs, HYPOTHESES, truth=truth))

@@ -402,3 +402,31 @@ def test_default_whisker_readout_beats_seed_b_raw_eigenvalues():
     acc = {name: np.mean(clf.fit(X, y).predict(Xt) == yt)
            for name, clf in (("default", default), ("seed_b", EigenFeatureClassifier()))}
     assert acc["default"] >= 0.88 and acc["default"] >= acc["seed_b"] + 0.08
+
+
+def _health_estimator(sensor_health):
+    # s1 leg-like (a new terrain mostly looks known to it), s2 whisker-like
+    est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
+                                    "s2": SpectralFeatureClassifier(n_bands=8)},
+                           window=1.0, expected_duration=10.0, auto_label=False,
+                           look_alike={"s1": 0.9, "s2": 0.5}, sensor_health=sensor_health,
+                           fusion_weights={"s1": 1.0, "s2": 1.0}, random_state=0)
+    return est.fit(training())
+
+
+def test_a_sensor_that_alone_departs_from_the_others_loses_its_vote():
+    from terrainest.physics.faults import Fault
+
+    recs = course_recordings([("b", 20.0), ("c", 20.0)], 601)
+    onset = 8.0
+    faulty = dict(recs, s1=inject_faults(recs["s1"], faults=[Fault("offset", size=3.0, onset=onset)],
+                                         random_state=0))
+    with_health, without = _health_estimator(True), _health_estimator(False)
+    clean = with_health.run(recs)
+    assert set(clean.health) == {"s1", "s2"}
+    assert np.mean(clean.health["s1"] > 0.95) >= 0.95 and np.mean(clean.health["s2"] > 0.95) >= 0.95
+    trace, plain = with_health.run(faulty), without.run(faulty)
+    after = trace.t >= onset + 10.0
+    assert np.all(trace.health["s1"][after] < 0.5) and np.all(trace.health["s2"][after] > 0.9)
+    assert trace.accuracy(settle=3.0) >= 0.9 > plain.accuracy(settle=3.0)
+    np.testing.assert_array_equal(plain.health["s1"], 1.0)  # no health model: always healthy

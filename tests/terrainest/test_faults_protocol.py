@@ -32,7 +32,8 @@ def tiny(tmp_path_factory):
 # minute): slow tests, which `.ci/run` runs too.
 @pytest.mark.slow
 def test_structure_is_json_ready(tiny):
-    assert set(tiny) == {"clean", "curves", "one_sensor", "both_sensors", "windows_scored", "setup"}
+    assert set(tiny) == {"clean", "curves", "one_sensor", "both_sensors", "no_fault_health_ok",
+                         "windows_scored", "setup"}
     assert set(tiny["curves"]) == {"dropout", "flatline", "drift"}
     for kind, curve in tiny["curves"].items():
         assert curve["levels"][0] == 0.0 and curve["levels"] == sorted(curve["levels"])
@@ -67,12 +68,13 @@ def test_one_sensor_lost_loses_its_vote_and_both_lost_are_never_confidently_wron
     for kind, per in tiny["one_sensor"].items():
         assert set(per) == {"leg", "whisker"}
         for fig in per.values():
-            assert set(fig) == {"fused", "healthy_alone"}
+            assert set(fig) == {"fused", "healthy_alone", "fused_with_health", "detected_within_10s"}
             assert all(0.0 <= v <= 1.0 for v in fig.values())
     for sensor, fig in tiny["one_sensor"]["dropout"].items():
         assert fig["fused"] >= fig["healthy_alone"] - 0.05, sensor
     assert tiny["both_sensors"]["dropout"]["confident_wrong"] == 0.0
     assert 0.0 <= tiny["both_sensors"]["offset"]["confident_wrong"] <= 1.0
+    assert 0.0 <= tiny["no_fault_health_ok"] <= 1.0
 
 
 def test_arguments_are_checked():
