@@ -61,6 +61,7 @@ __all__ = [
     "detection_rates",
     "m_disc_scale_study",
     "property_estimates",
+    "eigen_neighbours",
     "confusion_matrices",
     "accuracy_vs_length",
     "disturbance_comparison",
@@ -410,6 +411,41 @@ def property_estimates(train: Recordings, test: Recordings, *,
     return out
 
 
+def eigen_neighbours(recordings: Recordings, *, length: int = 150) -> dict[str, dict[str, float]]:
+    """Distances between the terrains' class means in the whisker's eigen-space: which known
+    terrain each one is nearest to, as the whisker sees them.
+
+    Features ``[R_vec, log R_val]`` (the default whisker model's), one within-class covariance
+    pooled over every terrain given, so that a terrain whose windows spread widely is not near
+    everything (per-class covariances, as in `property_estimates`, make the broad classes the
+    nearest to every new terrain).
+
+    Returns
+    -------
+    dict
+        terrain -> other terrain -> Mahalanobis distance of the class means (dimensionless),
+        sorted nearest first.
+    """
+    X, y = panel(recordings, length=length)
+    F = _panel_features(X, 1, EIGENVALUE_FLOOR)
+    ok = np.isfinite(F).all(axis=1)
+    F, y = F[ok], y[ok]
+    names = [str(n) for n in recordings]
+    means = {n: F[y == n].mean(axis=0) for n in names}
+    dof = y.size - len(names)
+    if dof < F.shape[1]:
+        raise ValueError(f"{y.size} windows of {len(names)} terrains cannot estimate a "
+                         f"{F.shape[1]}-feature covariance; give longer recordings")
+    W = sum((F[y == n] - means[n]).T @ (F[y == n] - means[n]) for n in names) / dof
+    P = np.linalg.pinv(W, rcond=1e-10, hermitian=True)
+    out: dict[str, dict[str, float]] = {}
+    for a in names:
+        d = {b: float(np.sqrt(max((means[a] - means[b]) @ P @ (means[a] - means[b]), 0.0)))
+             for b in names if b != a}
+        out[a] = dict(sorted(d.items(), key=lambda kv: kv[1]))
+    return out
+
+
 # -- Fig. 8 -----------------------------------------------------------------------------------
 def _confusion(y_true: np.ndarray, y_pred: np.ndarray, rows: list[str], cols: list[str]) -> np.ndarray:
     M = np.zeros((len(rows), len(cols)))
@@ -669,7 +705,8 @@ def run(*, seed: int = 0, quick: bool = False, duration: float | None = None,
     -------
     dict
         ``table_1`` and ``table_1_low`` (`detection_rates`), ``scale_study``
-        (`m_disc_scale_study`), ``fig_10`` (`property_estimates`),
+        (`m_disc_scale_study`), ``fig_10`` (`property_estimates`), ``neighbours``
+        (`eigen_neighbours` of the training recordings),
         ``fig_8`` (`confusion_matrices`), ``fig_9``, ``fig_11``, ``fig_12`` (with ``errors``:
         speeds whose simulation failed, and why), ``section_4``, ``calibrated`` and ``config``.
     """
@@ -700,6 +737,7 @@ def run(*, seed: int = 0, quick: bool = False, duration: float | None = None,
                                        distance="mahalanobis"),
         "scale_study": m_disc_scale_study(train, test),
         "fig_10": property_estimates(train, test),
+        "neighbours": eigen_neighbours(train),
         "fig_8": confusion_matrices(train, test, n_trials=n_trials, random_state=seed, **op),
         "fig_9": accuracy_vs_length(train, test, **op),
         "fig_11": disturbance_comparison(train, test["floor"], disturbed, **op),
