@@ -5,11 +5,12 @@ of an AR(2) signal plus a random-walk disturbance with a Kalman filter whose 3x3
 written out (F = [[a1, a2, 0], [1, 0, 0], [0, 0, 1]], h = [1, 0, 1], Q = diag(q, 0, q_d)),
 with robust gating of bumps and an adaptive innovation scale (`terrainest.filters.disturbance`).
 
-`run_order2` runs it on Python floats over one channel of one stream. `run_order2_batch` runs
-the same equations, in the same order, on numpy arrays over many blocks and channels at once
-(one block per window, as the estimator's front end measures them): floating-point results
-are identical (tests), and a recording's windows cost one pass of numpy operations per
-sample instead of one Python loop per window and channel.
+`run_order2` runs it over one channel of one stream, `run_order2_batch` over many blocks and
+channels at once (one block per window, as the estimator's front end measures them). Both
+are the one scalar recursion `_recursion`, compiled by numba (`numba.njit`, cached on disk):
+the recursion is sequential in time, so numpy can only vectorise it across blocks, which
+costs numpy's overhead per sample; compiled, a window block costs microseconds. Without numba
+installed the same function runs as Python (the results are the same; tests).
 """
 
 from __future__ import annotations
@@ -17,6 +18,12 @@ from __future__ import annotations
 from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
+
+try:
+    from numba import njit
+except ImportError:  # pragma: no cover - numba is a dependency; pure Python is the fallback
+    def njit(*args, **kwargs):
+        return (lambda f: f) if not args or not callable(args[0]) else args[0]
 
 __all__ = ["Order2Constants", "run_order2", "run_order2_batch", "constant_rows"]
 
@@ -57,40 +64,24 @@ def _hold(bump: np.ndarray, hold: int, axis: int) -> np.ndarray:
     return out
 
 
-def _predict(a1, a2, q, qd, x0, x1, p00, p01, p02, p11, p12, p22):
-    """One prediction ``x = F x``, ``P = F P F^T + Q`` (floats or arrays alike): the new
-    ``x0, x1, p00, p01, p02, p11, p12, p22`` (``x2`` is unchanged)."""
-    f00 = a1 * p00 + a2 * p01
-    f01 = a1 * p01 + a2 * p11
-    f02 = a1 * p02 + a2 * p12
-    return a1 * x0 + a2 * x1, x0, a1 * f00 + a2 * f01 + q, f00, f02, p00, p02, p22 + qd
-
-
-def run_order2(k: Order2Constants, y: np.ndarray, skip: np.ndarray, *, scale_memory: float,
-               adaptive: bool, max_gated: int, bump_hold: int):
-    """The recursion over one channel: `y` (n,) mean-removed samples, `skip` (n,) samples to
-    predict over only (lost or stuck). Returns bump (n,) bool, NIS (n,) and the disturbance
-    estimate (n,)."""
-    n = y.size
-    a1, a2, q, qd, r = k.a1, k.a2, k.q, k.qd, k.r
-    x0, x1, x2 = k.x0, k.x1, k.x2
-    p00, p01, p02, p11, p12, p22 = k.p00, k.p01, k.p02, k.p11, k.p12, k.p22
-    gate, trunc = k.gate, k.trunc
-    beta = 1.0 / float(scale_memory)
+@njit(cache=True)
+def _recursion(a1, a2, q, qd, r, x0, x1, x2, p00, p01, p02, p11, p12, p22, gate, trunc,
+               y, skip, beta, adaptive, max_gated, bump, nis, dist):
+    """The recursion over one stream: `y` (n,) mean-removed samples, `skip` (n,) samples to
+    predict over only (lost or stuck); writes bump (n,) bool, NIS (n,) and the disturbance
+    estimate (n,) in place (NIS stays as given where a sample is skipped)."""
     lam = 1.0
     gated_run = 0
-    bump = np.zeros(n, dtype=bool)
-    nis = np.full(n, np.nan)
-    dist = np.empty(n)
-    yc = y.tolist()
-    sk = skip.tolist()
-    for t in range(n):
-        x0, x1, p00, p01, p02, p11, p12, p22 = _predict(a1, a2, q, qd, x0, x1, p00, p01, p02,
-                                                        p11, p12, p22)
-        if sk[t]:
+    for t in range(y.shape[0]):
+        f00 = a1 * p00 + a2 * p01  # predict: x = F x, P = F P F^T + Q
+        f01 = a1 * p01 + a2 * p11
+        f02 = a1 * p02 + a2 * p12
+        x0, x1 = a1 * x0 + a2 * x1, x0
+        p00, p01, p02, p11, p12, p22 = a1 * f00 + a2 * f01 + q, f00, f02, p00, p02, p22 + qd
+        if skip[t]:
             dist[t] = x2
             continue
-        e = yc[t] - (x0 + x2)
+        e = y[t] - (x0 + x2)
         S = p00 + 2.0 * p02 + p22 + r
         raw = e * e / S
         v = raw / lam
@@ -116,6 +107,36 @@ def run_order2(k: Order2Constants, y: np.ndarray, skip: np.ndarray, *, scale_mem
         if adaptive:
             lam = min(max((1.0 - beta) * lam + beta * raw / trunc, 1e-4), 1e4)
         dist[t] = x2
+
+
+@njit(cache=True)
+def _blocks(K, Y, skip, begin, beta, adaptive, max_gated, bump, nis, dist):
+    """`_recursion` on every block ``i`` and channel ``j`` from ``begin[i]``, with the
+    constants ``K[:, i, j]`` (fields in `Order2Constants` order); before ``begin[i]`` the
+    disturbance is the initial one."""
+    m, n, c = Y.shape
+    for i in range(m):
+        b = begin[i]
+        for j in range(c):
+            k = K[:, i, j]
+            dist[i, :b, j] = k[7]
+            _recursion(k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8], k[9], k[10], k[11],
+                       k[12], k[13], k[14], k[15], Y[i, b:, j], skip[i, b:, j], beta, adaptive,
+                       max_gated, bump[i, b:, j], nis[i, b:, j], dist[i, b:, j])
+
+
+def run_order2(k: Order2Constants, y: np.ndarray, skip: np.ndarray, *, scale_memory: float,
+               adaptive: bool, max_gated: int, bump_hold: int):
+    """The recursion over one channel: `y` (n,) mean-removed samples, `skip` (n,) samples to
+    predict over only (lost or stuck). Returns bump (n,) bool, NIS (n,) and the disturbance
+    estimate (n,)."""
+    y = np.ascontiguousarray(y, dtype=float)
+    n = y.size
+    bump = np.zeros(n, dtype=bool)
+    nis = np.full(n, np.nan)
+    dist = np.empty(n)
+    _recursion(*(float(v) for v in k), y, np.ascontiguousarray(skip, dtype=bool),
+               1.0 / float(scale_memory), bool(adaptive), int(max_gated), bump, nis, dist)
     return _hold(bump, bump_hold, 0), nis, dist
 
 
@@ -140,55 +161,18 @@ def run_order2_batch(ks: Sequence[Order2Constants] | Mapping[str, np.ndarray], Y
     Returns bump, NIS and disturbance, each (m, n, c): from ``begin[i]`` on, equal to
     `run_order2` on ``Y[i, begin[i]:]`` for every channel with row ``i``'s constants (no
     bump, NaN NIS and the initial disturbance before)."""
+    Y = np.asarray(Y, dtype=float)
     m, n, c = Y.shape
-    begin = np.zeros(m, dtype=np.int64) if begin is None else np.asarray(begin)
-    late = bool((begin > 0).any())
+    begin = np.zeros(m, dtype=np.int64) if begin is None else np.asarray(begin, dtype=np.int64)
     if isinstance(ks, Mapping):
-        K = {f: np.broadcast_to(np.asarray(ks[f], dtype=float), (m, c))
-             for f in Order2Constants._fields}
+        K = np.stack([np.broadcast_to(np.asarray(ks[f], dtype=float), (m, c))
+                      for f in Order2Constants._fields])
     else:
-        K = {f: np.broadcast_to(np.array([getattr(k, f) for k in ks], dtype=float), (m, c))
-             for f in Order2Constants._fields}
-    a1, a2, q, qd, r, gate, trunc = (K[f] for f in ("a1", "a2", "q", "qd", "r", "gate", "trunc"))
-    x0, x1, x2 = (K[f].copy() for f in ("x0", "x1", "x2"))
-    p00, p01, p02, p11, p12, p22 = (K[f].copy() for f in ("p00", "p01", "p02", "p11", "p12", "p22"))
-    beta = 1.0 / float(scale_memory)
-    lam = np.ones((m, c))
-    gated_run = np.zeros((m, c), dtype=np.int64)
+        K = np.stack([np.broadcast_to(np.array([getattr(k, f) for k in ks], dtype=float), (m, c))
+                      for f in Order2Constants._fields])
     bump = np.zeros((m, n, c), dtype=bool)
     nis = np.full((m, n, c), np.nan)
     dist = np.empty((m, n, c))
-    for t in range(n):
-        old = (x0, x1, p00, p01, p02, p11, p12, p22)
-        x0, x1, p00, p01, p02, p11, p12, p22 = _predict(a1, a2, q, qd, *old)
-        active = ~skip[:, t]
-        if late:  # blocks not begun yet keep their initial state
-            started = (t >= begin)[:, None]
-            x0, x1, p00, p01, p02, p11, p12, p22 = (
-                np.where(started, new, prev) for new, prev in
-                zip((x0, x1, p00, p01, p02, p11, p12, p22), old))
-            active = active & started
-        e = Y[:, t] - (x0 + x2)
-        S = p00 + 2.0 * p02 + p22 + r
-        raw = e * e / S
-        v = raw / lam
-        np.copyto(nis[:, t], v, where=active)
-        over = active & (v > gate)
-        bump[:, t] = over
-        gated = over & (gated_run < max_gated)
-        gated_run = np.where(gated, gated_run + 1, np.where(active & ~over, 0, gated_run))
-        upd = active & ~gated
-        h0, h1, h2 = p00 + p02, p01 + p12, p02 + p22
-        g = e / S
-        gated_dist = x2 + e
-        # the update where `upd`, in place (each state array is its own after the prediction)
-        for state, h in ((x0, h0), (x1, h1), (x2, h2)):
-            np.add(state, h * g, out=state, where=upd)
-        for state, h, k in ((p00, h0, h0), (p01, h0, h1), (p02, h0, h2), (p11, h1, h1),
-                            (p12, h1, h2), (p22, h2, h2)):
-            np.subtract(state, h * k / S, out=state, where=upd)
-        if adaptive:
-            np.copyto(lam, np.minimum(np.maximum((1.0 - beta) * lam + beta * raw / trunc, 1e-4),
-                                      1e4), where=upd)
-        dist[:, t] = np.where(gated, gated_dist, x2)
+    _blocks(np.ascontiguousarray(K), Y, np.asarray(skip, dtype=bool), begin,
+            1.0 / float(scale_memory), bool(adaptive), int(max_gated), bump, nis, dist)
     return _hold(bump, bump_hold, 1), nis, dist
