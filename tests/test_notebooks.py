@@ -14,10 +14,10 @@ def test_the_notebooks_are_there():
     assert {"seed_a_reproduction", "seed_b_reproduction", "filter_analysis", "own_logs"} <= names
 
 
-#: Notebooks whose test mode takes minutes (fitting estimators over simulated courses): slow
-#: tests, which `.ci/run` runs too. (`own_logs` stays in the default run: its test mode, a tiny
-#: folder cut from the BorealTC recordings in ../shared, takes about half a minute.)
-HEAVY = {"filter_analysis"}
+#: Notebooks whose test mode takes half a minute or more (fitting estimators over simulated
+#: courses; `own_logs`: a tiny folder cut from the BorealTC recordings in ../shared, 37 s): slow
+#: tests, which `.ci/run` runs too.
+HEAVY = {"filter_analysis", "own_logs"}
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.stem in HEAVY else p

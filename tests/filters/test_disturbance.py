@@ -210,8 +210,8 @@ def test_scalar_engine_equals_numpy_engine():
     assert a.bump[3000:3010].all()
 
 
-@pytest.mark.parametrize("engine", ["scalar", "numpy"])
-def test_flags_batch_equals_flags_of_every_block(engine):
+@pytest.mark.parametrize("engine", ["scalar", pytest.param("numpy", marks=pytest.mark.slow)])
+def test_flags_batch_equals_flags_of_every_block(engine):  # numpy engine: 34 s, a slow test
     """Many blocks in one pass give exactly each block's own flags (bumps, gaps, stuck runs)."""
     rng = np.random.default_rng(12)
     n = 6000

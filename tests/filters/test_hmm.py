@@ -158,6 +158,7 @@ def test_transition_matrix_validation():
         check_transition_matrix(np.eye(2), 3)
 
 
+@pytest.mark.slow  # 37 s: in .ci/run's slow tests
 def test_million_extreme_steps_stay_finite_and_normalised():
     rng = np.random.default_rng(11)
     T, K = 10**6, 4

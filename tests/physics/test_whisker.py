@@ -267,6 +267,7 @@ def test_eigen_features_reconstruct_the_covariance():
     np.testing.assert_allclose(_eigen_features(-X), f, atol=1e-12)  # sign-invariant features
 
 
+@pytest.mark.slow  # 18 s: in .ci/run's slow tests
 def test_calibration_protocol_small_run():
     """A short run of the protocol: far above chance (1/6), carpet mostly confused with floor."""
     from terrainest.evaluation.whisker_calibration import run

@@ -120,6 +120,7 @@ def test_deterministic():
     np.testing.assert_array_equal(a.run(rec).probs, b.run(rec).probs)
 
 
+@pytest.mark.slow  # 23 s: in .ci/run's slow tests
 def test_auto_label_creates_a_class_from_a_new_terrain():
     est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8)}, window=1.0,
                            expected_duration=10.0, min_new_windows=10, retrain_every=5,
@@ -348,6 +349,7 @@ def test_fusion_weights_discount_a_sensor_that_is_wrong_about_whole_runs():
     assert np.mean(trace.map[lab] == trace.truth[lab]) >= 0.9  # here 0.97 (s1 alone: 1.0)
 
 
+@pytest.mark.slow  # 21 s: in .ci/run's slow tests
 def test_look_mix_learns_a_new_terrain_that_looks_like_two_known_ones():
     """To s1 the never-seen terrain e looks like a and c in turn (2 s each); to s2 it is new.
     Drawn afresh every window, s1's look votes against "new" all along; as a mix of looks

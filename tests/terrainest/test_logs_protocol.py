@@ -94,6 +94,7 @@ KEYS = ("fused_filtered", "fused_window", "baseline_filtered", "baseline_window"
         "created_classes", "fit_s", "run_s")
 
 
+@pytest.mark.slow  # 33 s: in .ci/run's slow tests
 def test_protocol_reports_every_figure_and_does_not_depend_on_workers(folder):
     one = logs.run(data=folder, splits=2, seed=3)
     for key in KEYS:
@@ -127,6 +128,7 @@ def test_protocol_on_a_dask_cluster_gives_the_figures_of_one_process(folder):
         assert json.dumps(dask[key]) == json.dumps(one[key])
 
 
+@pytest.mark.slow  # 28 s: in .ci/run's slow tests
 def test_open_set_scores_each_left_out_terrain(folder):
     out = logs.run(data=folder, splits=1, seed=0, open_set=True)
     assert set(out["open_set_per_class"]) == set(POLE)
