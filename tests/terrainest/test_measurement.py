@@ -151,6 +151,13 @@ def test_novelty_gaussians_are_the_shared_class_gaussians():
         class_gaussians(Z[:201], y[:201], np.array(["a", "b"]))
 
 
+def _runs(rng, center, n_runs, n):
+    """`n_runs` runs of `n` 4-feature windows around `center`: each run offset by N(0, 1) per
+    feature, windows scattered by N(0, 0.3) within a run; (features, run index)."""
+    parts = [center + rng.normal(0, 1.0, 4) + rng.normal(0, 0.3, (n, 4)) for _ in range(n_runs)]
+    return np.concatenate(parts), np.repeat(np.arange(n_runs), n)
+
+
 def test_new_runs_of_known_terrains_are_evidence_against_new_however_runs_vary():
     """Every run of a terrain has its own offset (run-to-run variation, as on real logs): the
     known score law, calibrated across recordings, is wide. New runs of the known terrains must
@@ -160,9 +167,8 @@ def test_new_runs_of_known_terrains_are_evidence_against_new_however_runs_vary()
 
     rng = np.random.default_rng(0)
 
-    def runs(center, n_runs, n=120):
-        parts = [center + rng.normal(0, 1.0, 4) + rng.normal(0, 0.3, (n, 4)) for _ in range(n_runs)]
-        return np.concatenate(parts), np.repeat(np.arange(n_runs), n)
+    def runs(center, n_runs):
+        return _runs(rng, center, n_runs, 120)
 
     centers = {"a": np.zeros(4), "b": np.full(4, 6.0), "c": np.array([6.0, -6, 6, -6])}
     F, y, rec = [], [], []
@@ -189,9 +195,8 @@ def test_a_class_of_one_recording_borrows_the_run_to_run_spread_of_the_others():
 
     rng = np.random.default_rng(1)
 
-    def runs(center, n_runs, n=150):
-        parts = [center + rng.normal(0, 1.0, 4) + rng.normal(0, 0.3, (n, 4)) for _ in range(n_runs)]
-        return np.concatenate(parts), np.repeat(np.arange(n_runs), n)
+    def runs(center, n_runs):
+        return _runs(rng, center, n_runs, 150)
 
     centers = {"a": np.zeros(4), "b": np.full(4, 6.0), "c": np.array([6.0, -6, 6, -6])}
     F, y, rec = [], [], []
