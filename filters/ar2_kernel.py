@@ -9,8 +9,7 @@ with robust gating of bumps and an adaptive innovation scale (`terrainest.filter
 channels at once (one block per window, as the estimator's front end measures them). Both
 are the one scalar recursion `_recursion`, compiled by numba (`numba.njit`, cached on disk):
 the recursion is sequential in time, so numpy can only vectorise it across blocks, which
-costs numpy's overhead per sample; compiled, a window block costs microseconds. Without numba
-installed the same function runs as Python (the results are the same; tests).
+costs numpy's overhead per sample; compiled, a window block costs microseconds.
 """
 
 from __future__ import annotations
@@ -19,11 +18,7 @@ from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
 
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - numba is a dependency; pure Python is the fallback
-    def njit(*args, **kwargs):
-        return (lambda f: f) if not args or not callable(args[0]) else args[0]
+from numba import njit
 
 __all__ = ["Order2Constants", "run_order2", "run_order2_batch", "constant_rows"]
 
