@@ -348,7 +348,7 @@ PROTOCOLS = {
 EVALUATE_OPTIONS = {"--seed": "seed", "--data": "data", "--model": "model", "--quick": "quick",
                     "--train-seconds": "train_seconds", "--train-recordings": "train_recordings",
                     "--config": "config", "--splits": "splits", "--open-set": "open_set",
-                    "--workers": "workers", "--scheduler": "scheduler"}
+                    "--workers": "workers", "--scheduler": "scheduler", "--window": "window_s"}
 
 
 def _protocol_kwargs(args: argparse.Namespace, run: Callable[..., Any]) -> dict[str, Any]:
@@ -603,6 +603,8 @@ def _add_evaluate(sub: Any) -> None:
     p.add_argument("--quick", action="store_true", help="a smaller, faster version")
     p.add_argument("--train-seconds", type=float, default=None,
                    help="training seconds per terrain (protocols filter, faults, seed-a)")
+    p.add_argument("--window", type=float, default=None, dest="window_s",
+                   help="window length in s (protocol seed-a, default 3)")
     p.add_argument("--train-recordings", type=int, default=None,
                    help="recordings the training seconds are split over, each its own draw of "
                         "the terrain (protocols filter, default 6, and faults, default 1)")

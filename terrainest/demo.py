@@ -424,8 +424,9 @@ METRICS = (
     ("classes created", 'classes the estimator made on the way from windows it called "new" '
      "(new_1, new_2, ...)"),
     ("seed A accuracy", "share of a terrain's 3 s test windows classified as that terrain; mean: "
-     "over the terrains (reservoir: mean of 5 networks, one-hot readout; reservoir_level: "
-     "level readout; sd, metrology: seed A's baselines)"),
+     "over the terrains (reservoir: mean of 5 networks with the library's defaults, one "
+     "output per terrain; reservoir_level: seed A's own network, one level neuron and RLS "
+     "forgetting 0.99; sd, metrology: seed A's baselines)"),
     ("seed B supervised accuracy", "share of test windows classified right by the eigen-feature "
      "classifier trained on every terrain (mean over random 70/30 trials)"),
     ("property estimate", "a terrain left out of training as shares of its two nearest known "

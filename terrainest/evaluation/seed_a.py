@@ -2,10 +2,11 @@
 
 Six terrains (floor, sand, foams A-D), tetrapod gait. Training and test recordings come from
 different simulation seeds. Three techniques classify windows of the foot contact force
-(`foot_force`, the haptic feedback of seed A): the reservoir network (`EchoStateClassifier`,
-seed A's Table 1 reservoir, online RLS, with one output per terrain: ``readout="onehot"``; the
-seed's single output neuron, ``readout="level"``, is reported too as ``reservoir_level``),
-the standard-deviation technique (`StdDevClassifier`) and the metrology technique
+(`foot_force`, the haptic feedback of seed A): the reservoir network (`EchoStateClassifier`
+with its defaults: seed A's Table 1 reservoir trained by RLS, one output per terrain, no
+forgetting; the seed's own network, a single output neuron and forgetting 0.99, is reported
+too as ``reservoir_level``, and the one-hot readout with forgetting 0.99 as
+``reservoir_forgetting_0.99``), the standard-deviation technique (`StdDevClassifier`) and the metrology technique
 (`MetrologyClassifier`). Reported: the confusion matrices in the
 layout of seed A Table 2 (rows: actual, columns: Floor, Foam C, Sand, Foam B, Foam A, Foam D,
 unknown; percent), on windows of 3 s (about three tetrapod gait cycles; seed A does not state
@@ -70,6 +71,10 @@ def compare(train: list, test: list, *, window_s: float = 3.0, dropout: float = 
     present = {str(r.labels[0]) for r in train}
     terrains = tuple(t for t in TABLE2_ORDER if t in present)
     fs = train[0].sample_rate
+    shortest = min(r.n_samples for r in list(train) + list(test)) / fs
+    if not (isinstance(window_s, (int, float)) and 0 < window_s <= shortest):
+        raise ValueError(f"window must be a length in s in (0, {shortest:g}] (the shortest "
+                         f"recording), got {window_s!r}")
     window = int(round(window_s * fs))
     Xtr, ytr = _panel(train, window)
     Xte, yte = _panel(test, window)
@@ -77,8 +82,11 @@ def compare(train: list, test: list, *, window_s: float = 3.0, dropout: float = 
         raise ValueError(f"n_reservoirs must be a positive integer, got {n_reservoirs!r}")
     esn_seeds = [int(v) for v in rng.integers(2**31, size=n_reservoirs)]
     models = {
-        "reservoir": [EchoStateClassifier(readout="onehot", random_state=k) for k in esn_seeds],
-        "reservoir_level": [EchoStateClassifier(readout="level", random_state=k) for k in esn_seeds],
+        "reservoir": [EchoStateClassifier(random_state=k) for k in esn_seeds],
+        "reservoir_level": [EchoStateClassifier(readout="level", forgetting=0.99, random_state=k)
+                            for k in esn_seeds],
+        "reservoir_forgetting_0.99": [EchoStateClassifier(forgetting=0.99, random_state=k)
+                                      for k in esn_seeds],
         "sd": [StdDevClassifier()],
         "metrology": [MetrologyClassifier()],
     }
@@ -101,6 +109,7 @@ def compare(train: list, test: list, *, window_s: float = 3.0, dropout: float = 
                "per_terrain_accuracy": dict(zip(terrains, per_mean.tolist())),
                "per_terrain_std": dict(zip(terrains, np.std(per, axis=0).tolist())),
                "mean_accuracy": float(per_mean.mean()),
+               "min_terrain_accuracy": float(per_mean.min()),
                "unknown_rate": float(np.mean(unk)), "models": len(group)}
         res["dropout_mean_accuracy"] = float(np.mean(drop))
         res["dropout_cost_points"] = 100.0 * (res["mean_accuracy"] - res["dropout_mean_accuracy"])

@@ -191,6 +191,21 @@ def _known(recordings: Recordings, unknown: str | Sequence[str]) -> list[str]:
 
 
 # -- Table I / Fig. 4 -------------------------------------------------------------------------
+def _separation(new: np.ndarray, known: np.ndarray) -> dict[str, float]:
+    """How far the novelty score separates a held-out terrain's windows (`new`) from known
+    ones (`known`), whatever the threshold: the ROC AUC (the probability that a new window
+    scores above a known one) and the share of new windows above the score that flags 10% of
+    the known windows (a threshold chosen on the test windows themselves: a bound on what
+    any M_disc achieves at that false-alarm rate, not an operating point)."""
+    new, known = new[np.isfinite(new)], known[np.isfinite(known)]
+    if new.size == 0 or known.size == 0:
+        return {"auc": float("nan"), "new_detected_at_10pct_flagged": float("nan")}
+    greater = np.mean(new[:, None] > known[None, :])
+    ties = np.mean(new[:, None] == known[None, :])
+    return {"auc": float(greater + 0.5 * ties),
+            "new_detected_at_10pct_flagged": float(np.mean(new > np.quantile(known, 0.9)))}
+
+
 def detection_rates(train: Recordings, test: Recordings, *,
                     held_out: Sequence[str] = ("cobblestone", "brick", "carpet", "floor"),
                     m_disc: Sequence[float] = M_DISC_GRID, p_disc: float = 0.7, length: int = 150,
@@ -216,7 +231,8 @@ def detection_rates(train: Recordings, test: Recordings, *,
         ``m_disc`` (list), ``held_out`` -> terrain -> ``new_detected`` (fraction of its test
         windows detected as new, per M_disc), ``known_accepted`` (fraction of the known
         terrains' test windows accepted as known) and ``known_flagged`` (1 - accepted), the same
-        under ``literal_seed_rule`` and ``distance_rule``; ``mean_new_detected`` (per M_disc).
+        under ``literal_seed_rule`` and ``distance_rule``, and the score's ``auc`` and
+        ``new_detected_at_10pct_flagged`` (`_separation`); ``mean_new_detected`` (per M_disc).
     """
     grid = [float(m) for m in m_disc]
     if not float(trust_factor) >= 1.0:
@@ -237,10 +253,12 @@ def detection_rates(train: Recordings, test: Recordings, *,
                                "distance_rule": {"new_detected": [], "known_accepted": [],
                                                  "known_flagged": []}}
         dests = {"seed": res, "literal": res["literal_seed_rule"], "distance": res["distance_rule"]}
+        scores = {}
         for Xs, is_new in ((Xn, True), (Xk, False)):
             F = det.features(Xs)
             pmax = det.readout_._proba_features(F).max(axis=1)
             score = novelty_score(det.distances_from_features(F).min(axis=1), distance)
+            scores[is_new] = score
             for m in grid:
                 for name, factor in rules:
                     rule = "distance" if name == "distance" else "seed"
@@ -252,6 +270,7 @@ def detection_rates(train: Recordings, test: Recordings, *,
                     else:
                         dest["known_accepted"].append(float(np.mean(value >= 0)))
                         dest["known_flagged"].append(float(np.mean(value < 0)))
+        res.update(_separation(scores[True], scores[False]))
         out["held_out"][h] = res
     out["mean_new_detected"] = [float(np.mean([out["held_out"][h]["new_detected"][i] for h in held_out]))
                                 for i in range(len(grid))]
@@ -680,7 +699,7 @@ def _speed_data(speeds: Sequence[float], rng: np.random.Generator, at_02: tuple[
 
 
 def run(*, seed: int = 0, quick: bool = False, duration: float | None = None,
-        speeds: Sequence[float] = (0.1, 0.2, 0.3, 0.4, 0.5), n_trials: int = 10,
+        train_seconds: float | None = None, speeds: Sequence[float] = (0.1, 0.2, 0.3, 0.4, 0.5), n_trials: int = 10,
         m_disc: float = 17.0, rule: str = "seed") -> dict[str, Any]:
     """Seed B's experiments on `terrainest.physics.whisker.WhiskerRig` data.
 
@@ -692,6 +711,11 @@ def run(*, seed: int = 0, quick: bool = False, duration: float | None = None,
     quick : bool
         60 s of training and 45 s of test per terrain, at most three trials, speeds 0.2 and
         0.4 only: every experiment, on less data.
+    duration : float, optional
+        Training seconds per terrain, with half as much test.
+    train_seconds : float, optional
+        Training seconds per terrain (test seconds as without it): how the experiments hold
+        with little training data.
     m_disc, rule
         Operating point of the semi-supervised experiments (Fig. 8, 9, 11, 12, section IV), on
         the library's default scale (squared Mahalanobis distance, trust bound 1.25 m_disc;
@@ -713,9 +737,14 @@ def run(*, seed: int = 0, quick: bool = False, duration: float | None = None,
     from terrainest.physics.terrain import SEED_B_TERRAINS, TERRAINS
     from terrainest.physics.whisker import WhiskerRig
 
+    from terrainest.evaluation.common import check_train_seconds
+
+    train_seconds = check_train_seconds(train_seconds)
     rng = as_generator(seed)
     train_s = duration if duration is not None else (60.0 if quick else 300.0)
     test_s = train_s / 2 if duration is not None else (45.0 if quick else 150.0)
+    if train_seconds is not None:
+        train_s = train_seconds
     if quick:
         speeds, n_trials = [s for s in speeds if s in (0.2, 0.4)] or [0.2], min(n_trials, 3)
     g_train, g_test, g_strip, g_speed = rng.spawn(4)

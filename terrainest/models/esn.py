@@ -93,7 +93,11 @@ def _stale(missing: np.ndarray, recovery: int) -> np.ndarray:
 
 
 class EchoStateClassifier(ReservoirModelMixin, ClassifierMixin, BaseEstimator):
-    """Seed A's reservoir-computing terrain classifier (eqs. 1-6, Table 1 defaults).
+    """Seed A's reservoir-computing terrain classifier (eqs. 1-6).
+
+    The defaults are seed A's Table 1 except the readout (one output per terrain) and the RLS
+    forgetting (1, the whole training set); ``readout="level", forgetting=0.99`` is the
+    seed's own network.
 
     Each window runs the reservoir (eq. 1) from a zero state over its samples; the linear output
     ``y(t) = W_out x(t)`` (eq. 2, ``W_out(0) = 0``) is trained at every post-warm-up sample by
@@ -108,8 +112,7 @@ class EchoStateClassifier(ReservoirModelMixin, ClassifierMixin, BaseEstimator):
     spectral_radius : float, default 0.5
         Largest absolute eigenvalue of the recurrent matrix. Seed A does not give it; 0.5 was
         chosen on HexapodLeg data (docs/models.md). A smaller radius keeps the states closer to
-        a function of the last few inputs, which the short RLS memory (forgetting 0.99)
-        estimates with less variance.
+        a function of the last few inputs.
     leak_rate : float, default 0.9
         ``lambda`` of eq. 1.
     bias : float, default 0.001
@@ -118,16 +121,22 @@ class EchoStateClassifier(ReservoirModelMixin, ClassifierMixin, BaseEstimator):
         Fractions of zero weights in ``W_in`` and ``W`` (Table 1's 20 and 50, the lab's convention).
     input_scaling : float, default 1.0
         Non-zero input weights are Uniform(-input_scaling, input_scaling) on standardised inputs.
-    forgetting : float, default 0.99
-        RLS forgetting factor (Table 1), applied at every time step as in eqs. 3-6. The fitted
-        readout then weights the last ~1/(1 - forgetting) training samples most; that is why
-        ``shuffle=True`` presents them in random order. Use 1.0 (or ``solver="ridge"``) for
-        a readout that weights the whole training set equally.
+    forgetting : float, default 1.0
+        RLS forgetting factor, applied at every time step as in eqs. 3-6. With 1 the readout
+        weights every training sample equally: it is the ridge solution with penalty `beta`
+        (``P(0) = I / beta`` is its prior), whose regularisation relative to the data falls as
+        the training set grows. Seed A's Table 1 uses 0.99 (online adaptation): the fitted
+        readout then weights only the last ~1/(1 - forgetting) training samples (which is
+        why ``shuffle=True`` presents them in random order), however much data there is, and
+        classifies worse at every training length tried (docs/defaults.md).
     beta : float, default 1e-4
         ``P(0) = I / beta``.
     lowpass : (float, float), default (0.05, 0.95)
         Input and recurrent weights of the low-pass output neuron.
-    readout : {"level", "onehot"}, default "level"
+    readout : {"onehot", "level"}, default "onehot"
+        "onehot": one output per terrain with a one-hot target; ``predict`` is the most
+        probable class of ``predict_proba``. It is the default because the single level
+        neuron cannot order more than a few terrains on one axis (docs/defaults.md).
         "level": seed A's single output neuron; terrain k's target is ``levels_[k]``, evenly
         spaced in [-1, 1] with classes ordered by their mean (standardised) training input
         (centred on zero because eq. 2 has no output bias and the reservoir states are nearly
@@ -138,8 +147,6 @@ class EchoStateClassifier(ReservoirModelMixin, ClassifierMixin, BaseEstimator):
         when the force carries no terrain information, so the nominal targets ``levels_``
         themselves would be a biased yardstick (docs/models.md compares the two yardsticks and
         the one-hot readout on HexapodLeg data).
-        "onehot": one output per terrain with a one-hot target; ``predict`` is the most
-        probable class of ``predict_proba``.
     solver : {"rls", "ridge"}, default "rls"
         "rls": online RLS per time step (fast BLAS path, see `terrainest.models.rls`).
         "ridge": batch ridge regression with penalty ``beta`` on all post-warm-up samples (the
@@ -195,8 +202,8 @@ class EchoStateClassifier(ReservoirModelMixin, ClassifierMixin, BaseEstimator):
               "_rng_order", "_rls", "_gram", "_cross", "_count", "_dsum", "_dsq")
 
     def __init__(self, *, n_reservoir=50, spectral_radius=0.5, leak_rate=0.9, bias=0.001,
-                 input_sparsity=0.2, internal_sparsity=0.5, input_scaling=1.0, forgetting=0.99,
-                 beta=1e-4, lowpass=(0.05, 0.95), readout="level", solver="rls", warmup=0.25,
+                 input_sparsity=0.2, internal_sparsity=0.5, input_scaling=1.0, forgetting=1.0,
+                 beta=1e-4, lowpass=(0.05, 0.95), readout="onehot", solver="rls", warmup=0.25,
                  shuffle=True, random_state=None):
         self.n_reservoir = n_reservoir
         self.spectral_radius = spectral_radius

@@ -330,6 +330,14 @@ def test_evaluate_passes_the_options_given(fake_protocol, capsys):
     assert calls[-1] == {"progress": True}  # unset options keep the protocol's defaults
 
 
+def test_evaluate_passes_the_window_as_window_s(fake_protocol, capsys):
+    calls = fake_protocol(lambda *, window_s=3.0, quick=False: {"ok": 1})
+    assert main(["evaluate", "--protocol", "fake", "--window", "2", "--json"]) == 0
+    assert calls[-1] == {"window_s": 2.0}
+    assert main(["evaluate", "--protocol", "seed-b", "--window", "2"]) == 2
+    assert "'seed-b' does not take --window" in capsys.readouterr().err
+
+
 def test_evaluate_names_a_missing_required_option(fake_protocol, capsys):
     fake_protocol(lambda *, data, seed=0: {"data": data})
     assert main(["evaluate", "--protocol", "fake"]) == 2

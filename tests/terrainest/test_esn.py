@@ -118,16 +118,18 @@ def test_fill_missing_holds_last_value():
 
 
 # --------------------------------------------------------------------------- classifier
-def test_defaults_are_seed_a_table_1():
+def test_defaults_are_seed_a_table_1_but_readout_and_forgetting():
     p = EchoStateClassifier().get_params()
     assert (p["n_reservoir"], p["leak_rate"], p["bias"], p["input_sparsity"], p["internal_sparsity"],
-            p["forgetting"], p["beta"], tuple(p["lowpass"]), p["readout"], p["solver"]) == (
-        50, 0.9, 0.001, 0.2, 0.5, 0.99, 1e-4, (0.05, 0.95), "level", "rls")
+            p["beta"], tuple(p["lowpass"]), p["solver"]) == (
+        50, 0.9, 0.001, 0.2, 0.5, 1e-4, (0.05, 0.95), "rls")
+    # one output per terrain and the whole training set (docs/defaults.md)
+    assert (p["readout"], p["forgetting"]) == ("onehot", 1.0)
 
 
 def test_learned_attributes_and_shapes(data):
     Xtr, ytr, Xte, _ = data
-    clf = EchoStateClassifier(random_state=0).fit(Xtr, ytr)
+    clf = EchoStateClassifier(readout="level", random_state=0).fit(Xtr, ytr)
     assert clf.input_weights_.shape == (50, 1)
     assert clf.reservoir_weights_.shape == (50, 50)
     assert clf.readout_weights_.shape == (1, 50)
@@ -136,7 +138,7 @@ def test_learned_attributes_and_shapes(data):
     np.testing.assert_allclose(np.sort(clf.levels_), np.linspace(-1, 1, 4))
     means = [Xtr[ytr == c].mean() for c in clf.classes_]
     assert np.all(np.diff(clf.levels_[np.argsort(means)]) > 0)
-    oh = EchoStateClassifier(readout="onehot", random_state=0).fit(Xtr, ytr)
+    oh = EchoStateClassifier(random_state=0).fit(Xtr, ytr)  # the default readout
     assert oh.readout_weights_.shape == (4, 50)
     P = oh.predict_proba(Xte)
     assert P.shape == (len(Xte), 4)
@@ -157,8 +159,8 @@ def test_classifies_synthetic_terrains_above_chance(data, readout, solver, floor
 
 def test_ridge_equals_rls_without_forgetting(data):
     Xtr, ytr, _, _ = data
-    rls = EchoStateClassifier(solver="rls", forgetting=1.0, shuffle=False, random_state=0).fit(Xtr, ytr)
-    ridge = EchoStateClassifier(solver="ridge", random_state=0).fit(Xtr, ytr)
+    rls = EchoStateClassifier(readout="level", solver="rls", shuffle=False, random_state=0).fit(Xtr, ytr)
+    ridge = EchoStateClassifier(readout="level", solver="ridge", random_state=0).fit(Xtr, ytr)
     np.testing.assert_array_equal(rls.reservoir_weights_, ridge.reservoir_weights_)
     np.testing.assert_allclose(rls.readout_weights_, ridge.readout_weights_, rtol=0,
                                atol=1e-6 * np.abs(ridge.readout_weights_).max())
@@ -169,6 +171,18 @@ def test_ridge_equals_rls_without_forgetting(data):
     ref = weighted_lstsq(S.reshape(-1, 50), D, beta=1e-4)
     # the states are strongly collinear (condition number ~1e9), hence a tolerance relative to |W|
     np.testing.assert_allclose(ridge.readout_weights_, ref, rtol=0, atol=1e-7 * np.abs(ref).max())
+
+
+def test_default_readout_weights_the_whole_training_set_equally(data):
+    # forgetting 1: the order the samples are presented in does not matter; seed A's 0.99
+    # weights the last ~100 samples, so the order changes the readout
+    Xtr, ytr, _, _ = data
+    def weights(**kw):
+        return EchoStateClassifier(random_state=0, **kw).fit(Xtr, ytr).readout_weights_
+    W = weights()
+    np.testing.assert_allclose(weights(shuffle=False), W, rtol=0, atol=1e-6 * np.abs(W).max())
+    W99 = weights(forgetting=0.99)
+    assert np.abs(weights(forgetting=0.99, shuffle=False) - W99).max() > 0.1 * np.abs(W99).max()
 
 
 def test_same_random_state_gives_identical_weights(data):
@@ -309,9 +323,9 @@ def test_decision_leaves_out_outputs_driven_by_held_input():
 
 @pytest.mark.slow
 def test_seed_a_study_on_hexapod_leg_data():
-    # Seed A's claim on simulated data from other seeds than training: the one-hot ESN gets
-    # every terrain right >= 70 % of the time, beats both baselines, and loses at most 10
-    # points to transient feedback loss. Skipped while the leg simulator is unavailable.
+    # Seed A's claim on simulated data from other seeds than training, with 60 s of training
+    # per terrain and 2 s windows: the default ESN gets every terrain right >= 70 % of the
+    # time, beats both baselines, and loses at most 10 points to transient feedback loss.
     leg_mod = pytest.importorskip("terrainest.physics.leg")
     from terrainest.models.baselines import MetrologyClassifier, StdDevClassifier
     from terrainest.physics.sensors import inject_faults
@@ -333,7 +347,7 @@ def test_seed_a_study_on_hexapod_leg_data():
     Xtr, ytr = panels(100)
     Xte, yte = panels(200)
     Xf, yf = panels(200, faults=True)
-    esn = EchoStateClassifier(readout="onehot", random_state=0).fit(Xtr, ytr)
+    esn = EchoStateClassifier(random_state=0).fit(Xtr, ytr)
     pred = esn.predict(Xte)
     per_terrain = {c: np.mean(pred[yte == c] == c) for c in SEED_A_TERRAINS}
     assert min(per_terrain.values()) >= 0.7, per_terrain

@@ -351,6 +351,17 @@ def test_protocol_detection_rates(recordings):
                               r["distance_rule"]["new_detected"])
         assert all(a <= b <= c for a, b, c in zip(lit, bounded, dist))
     assert res["held_out"]["cobblestone"]["distance_rule"]["new_detected"][0] > 0.8
+    for r in res["held_out"].values():
+        assert 0.0 <= r["auc"] <= 1.0 and 0.0 <= r["new_detected_at_10pct_flagged"] <= 1.0
+
+
+def test_separation_is_the_auc_and_the_detection_at_ten_percent_false_alarms():
+    from terrainest.evaluation.seed_b import _separation
+    known = np.arange(100.0)  # its 0.9 quantile is 89.1
+    got = _separation(np.array([95.0, 89.0, 50.0, np.nan]), known)
+    assert got["new_detected_at_10pct_flagged"] == pytest.approx(1 / 3)
+    assert got["auc"] == pytest.approx((95 + 89 + 50) / 300 + 0.5 * 3 / 300)
+    assert np.isnan(_separation(np.array([np.nan]), known)["auc"])
 
 
 def test_scale_study_agrees_with_the_detector(recordings):
