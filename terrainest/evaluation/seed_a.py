@@ -52,6 +52,17 @@ def _panel(recs: list, window: int) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(Xs), np.concatenate(ys)
 
 
+def _window_samples(train: list, test: list, window_s: Any) -> int:
+    """The window of `window_s` seconds in samples; a ValueError unless it fits in every
+    recording."""
+    fs = train[0].sample_rate
+    shortest = min(r.n_samples for r in list(train) + list(test)) / fs
+    if not (isinstance(window_s, (int, float)) and 0 < window_s <= shortest):
+        raise ValueError(f"window must be a length in s in (0, {shortest:g}] (the shortest "
+                         f"recording), got {window_s!r}")
+    return int(round(window_s * fs))
+
+
 def compare(train: list, test: list, *, window_s: float = 3.0, dropout: float = 0.1,
             n_reservoirs: int = 5, random_state: Any = 0) -> dict[str, Any]:
     """Seed A's three techniques on given leg recordings (one terrain per recording).
@@ -71,11 +82,7 @@ def compare(train: list, test: list, *, window_s: float = 3.0, dropout: float = 
     present = {str(r.labels[0]) for r in train}
     terrains = tuple(t for t in TABLE2_ORDER if t in present)
     fs = train[0].sample_rate
-    shortest = min(r.n_samples for r in list(train) + list(test)) / fs
-    if not (isinstance(window_s, (int, float)) and 0 < window_s <= shortest):
-        raise ValueError(f"window must be a length in s in (0, {shortest:g}] (the shortest "
-                         f"recording), got {window_s!r}")
-    window = int(round(window_s * fs))
+    window = _window_samples(train, test, window_s)
     Xtr, ytr = _panel(train, window)
     Xte, yte = _panel(test, window)
     if not (isinstance(n_reservoirs, int) and n_reservoirs >= 1):
