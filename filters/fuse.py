@@ -45,7 +45,8 @@ from terrainest.filters.likelihood import floor_loglik
 from terrainest.filters.looks import new_loglik, predict_look_counts, predict_looks, urn_looks
 
 __all__ = ["WindowMeasurement", "FusionParams", "FusionState", "WindowTerms", "fuse_terms",
-           "fuse_step", "FusionFilter", "missing_measurement", "fault_prior", "fault_probabilities"]
+           "fuse_step", "FusionFilter", "missing_measurement", "fault_prior", "fault_probabilities",
+           "stuck_llr", "STUCK"]
 
 
 class WindowMeasurement(NamedTuple):
@@ -66,6 +67,11 @@ class WindowMeasurement(NamedTuple):
     novelty : float
         The sensor's own log-likelihood ratio of "new" against the best known class (nats; NaN
         when lost), for reporting.
+    stuck : float
+        Fraction in [0, 1] of the window's time steps at which the sensor is stuck on its
+        worst channel: a run of identical values longer than any in training
+        (`terrainest.filters.DisturbanceObserver.stuck_length_`; a frozen or flat-lined
+        signal).
     """
 
     t: float
@@ -73,6 +79,7 @@ class WindowMeasurement(NamedTuple):
     valid: float
     observed: np.ndarray | None
     novelty: float
+    stuck: float = 0.0
 
 
 def missing_measurement(t: float, n_hypotheses: int) -> WindowMeasurement:
@@ -109,6 +116,9 @@ class FusionParams(NamedTuple):
         healthy, and the step is the one without health; `fault_prior`).
     fault_stay : float
         Probability per window that a faulty sensor stays faulty.
+    stuck_llr : dict of str -> float
+        Per sensor, the log-likelihood ratio faulty : healthy of a stuck window (nats,
+        `stuck_llr`); a sensor not in it takes 0 (no evidence).
     """
 
     transition: np.ndarray
@@ -122,6 +132,27 @@ class FusionParams(NamedTuple):
     novelty_min_reliability: float = 0.95
     fault_entry: float = 0.0
     fault_stay: float = 0.0
+    stuck_llr: Mapping[str, float] = {}
+
+
+#: Share of a window's time steps stuck that makes it a stuck window.
+STUCK = 0.5
+
+
+def stuck_llr(n_windows: int, n_stuck: int = 0) -> float:
+    """Log-likelihood ratio faulty : healthy of a stuck window, in nats.
+
+    A healthy sensor is stuck in a window with probability ``(n_stuck + 1) / (n_windows + 2)``
+    (Laplace's rule on its `n_windows` training windows, `n_stuck` of them stuck: none, when
+    the stuck threshold is longer than every run in training); a faulty one with probability
+    1/2 (no preference between the faults that freeze a sensor and those that distort it). A
+    window that is not stuck is not counted as evidence either way: the faults that distort a
+    sensor are left to the novelty branch.
+    """
+    n, k = int(n_windows), int(n_stuck)
+    if n < 0 or not 0 <= k <= n:
+        raise ValueError(f"need 0 <= n_stuck <= n_windows, got {n_stuck!r} of {n_windows!r}")
+    return float(np.log(0.5) - np.log((k + 1.0) / (n + 2.0)))
 
 
 def fault_prior(transition: np.ndarray, look_alikes: Mapping[str, float]) -> tuple[float, float]:
@@ -269,6 +300,8 @@ def fuse_terms(state: FusionState, measurements: Mapping[str, WindowMeasurement]
     predicted_faults, faulty = _predicted_faults(state, measurements, params), {}
     measured = [s for s, m in measurements.items() if not np.isnan(np.asarray(m.loglik, float)).all()]
     for s, m in measurements.items():
+        if s in predicted_faults and m.stuck >= STUCK:
+            faulty[s] = _stuck(predicted_faults[s], params.stuck_llr.get(s, 0.0))
         prior = params.look_priors.get(s)
         q_pred = None
         if prior is not None:
@@ -294,7 +327,8 @@ def fuse_terms(state: FusionState, measurements: Mapping[str, WindowMeasurement]
             looks[s] = looks[s] + w * np.exp(log_q) if params.look_mix is not None else log_q
             ll[-1] = new_loglik(q_pred, ll)[0]  # the sensor's own view, untempered
         if w > 0 and s in predicted_faults and np.isfinite(novelty):
-            contribution, faulty[s] = _with_fault(contribution, novelty, predicted_faults[s])
+            contribution, faulty[s] = _with_fault(contribution, novelty,
+                                                  faulty.get(s, predicted_faults[s]))
         rows[s], weights[s] = ll, w
         if w > 0:
             total += contribution
@@ -320,6 +354,12 @@ def _predicted_faults(state: FusionState, measurements: Mapping[str, WindowMeasu
             np.divide((post * f) @ A, predicted, out=np.zeros(post.size), where=predicted > 0)
         out[s] = np.clip(carried * params.fault_stay + (1.0 - carried) * params.fault_entry, 0.0, 1.0)
     return out
+
+
+def _stuck(fault: np.ndarray, llr: float) -> np.ndarray:
+    """Fault probabilities (H,) after a stuck window: prior odds times ``exp(llr)``."""
+    odds = np.exp(llr)
+    return np.clip(fault * odds / (fault * odds + 1.0 - fault), 0.0, 1.0)
 
 
 def _with_fault(contribution: np.ndarray, novelty: float,

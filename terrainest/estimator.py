@@ -44,12 +44,14 @@ DEFAULT_LOOK_ALIKE: dict[str, float] = {"leg": 0.9}
 
 def default_sensors() -> dict[str, Any]:
     """Fresh unfitted default measurement models by sensor name: the leg's echo state network
-    with a one-hot readout, the whisker's eigen-feature classifier on log eigenvalues (their
-    spread within a terrain is multiplicative)."""
+    with a one-hot readout and seed A's RLS forgetting 0.99 (on the estimator's 1.5 s windows
+    the whole-set readout of the class default generalised worse to new runs; docs/defaults.md),
+    the whisker's eigen-feature classifier on log eigenvalues (their spread within a terrain is
+    multiplicative)."""
     from terrainest.models.eigen import EigenFeatureClassifier
     from terrainest.models.esn import EchoStateClassifier
 
-    return {"leg": EchoStateClassifier(readout="onehot"),
+    return {"leg": EchoStateClassifier(readout="onehot", forgetting=0.99),
             "whisker": EigenFeatureClassifier(log_eigenvalues=True, C=10.0)}
 
 

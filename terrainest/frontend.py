@@ -248,9 +248,21 @@ class SensorFrontEnd:
         if self.new_terrain:
             with np.errstate(invalid="ignore"):
                 novelty = ll[:, -1] - np.max(ll[:, :-1], axis=1)
+        stuck = self._stuck(flags, n)
         return [WindowMeasurement(float(t[i]), ll[i], float(valid[i]),
-                                  None if observed is None else observed[i], float(novelty[i]))
+                                  None if observed is None else observed[i], float(novelty[i]),
+                                  float(stuck[i]))
                 for i in range(n)], panels
+
+    def _stuck(self, flags: Mapping[str, Any], n: int) -> np.ndarray:
+        """Fraction (n,) of each window's time steps stuck on its worst channel by every
+        observer's flags (`WindowMeasurement.stuck`); zeros without observers."""
+        a, b = self.lead, self.lead + self.length
+        runs = [fl.stuck[:, a:b] for key, fl in flags.items() if key != "late"]
+        if not runs:
+            return np.zeros(n)
+        stuck = np.logical_and.reduce(runs)  # (n, length, c)
+        return stuck.mean(axis=1).max(axis=1) if stuck.shape[2] else np.zeros(n)
 
     def _loglik(self, panels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(log-likelihoods (n, H) in the estimator's order with NaN rows where missing, valid

@@ -20,7 +20,7 @@ import numpy as np
 from terrainest.autolabel import AutoLabeler, Proposal
 from terrainest.catalogue import PROPERTY_NAMES
 from terrainest.filters.fuse import (FusionFilter, FusionParams, WindowMeasurement, fault_prior,
-                                     fault_probabilities)
+                                     fault_probabilities, stuck_llr)
 from terrainest.filters.hmm import sticky_transition_matrix
 from terrainest.filters.properties import PropertyFilter
 from terrainest.frontend import BlockStream
@@ -93,12 +93,17 @@ class Session:
                                      new_entry_weight=est.new_entry_weight)
         looks = {s: fe.look_prior() for s, fe in self.front_ends.items()}
         entry = stay = 0.0
+        stuck: dict[str, float] = {}
         if est.sensor_health and est.new_terrain and all(q is not None for q in looks.values()):
             entry, stay = fault_prior(A, {s: 1.0 - float(np.exp(q[-1])) for s, q in looks.items()})
+            # no training window is stuck: the observers' stuck threshold is longer than any
+            # run of equal samples in training
+            stuck = {s: stuck_llr(len(y)) for s, (_, y, *_) in self.train.items()}
         return FusionParams(transition=A, new_terrain=est.new_terrain, floor=est.floor,
                             weights=dict(est.fusion_weights_),
                             solo_weights=dict(est.solo_weights_),
                             look_priors=looks, fault_entry=entry, fault_stay=stay,
+                            stuck_llr=stuck,
                             look_mix=est.look_mix, look_memory=float(est.look_memory),
                             novelty_min_reliability=NOVELTY_MIN_RELIABILITY)
 
@@ -257,3 +262,4 @@ class Stream:
             for st in self.streams.values():
                 st.release(k + 1)
         return rows
+

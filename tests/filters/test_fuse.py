@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from terrainest.filters.fuse import (FusionFilter, FusionParams, WindowMeasurement, fault_prior,
-                                     fault_probabilities, fuse_step, FusionState)
+                                     fault_probabilities, fuse_step, FusionState, stuck_llr)
 from terrainest.filters.hmm import hmm_filter, sticky_transition_matrix
 from terrainest.filters.looks import look_prior
 
@@ -115,3 +115,38 @@ def test_a_window_only_one_sensor_measured_takes_its_solo_weight():
     assert state.terms.weights == {"a": 0.0, "b": 0.5}
     state, _ = fuse_step(state, {"a": window(1, row), "b": window(1, row)}, params)
     assert state.terms.weights == {"a": 1.0, "b": 0.0}
+
+
+def test_stuck_llr_is_half_against_laplace_rule_on_the_training_windows():
+    assert stuck_llr(98) == pytest.approx(np.log(50.0))
+    assert stuck_llr(0) == pytest.approx(0.0)  # nothing known: 1/2 against 1/2
+    assert stuck_llr(98, 49) == pytest.approx(0.0)
+    for n, k in ((10, 11), (10, -1), (-1, 0)):
+        with pytest.raises(ValueError, match="n_stuck"):
+            stuck_llr(n, k)
+
+
+def test_a_stuck_sensor_is_faulty_within_two_windows_and_leaves_the_terrain_alone():
+    entry, stay = fault_prior(A, LOOK_ALIKE)
+    params = FusionParams(transition=A, floor=0.0,
+                          look_priors={s: look_prior(np.ones(H - 1), v) for s, v in LOOK_ALIKE.items()},
+                          look_mix=1.0, fault_entry=entry, fault_stay=stay,
+                          stuck_llr={"a": stuck_llr(3000)})
+    lost = np.full(H, np.nan)
+
+    def trace(stuck, p=params):
+        f = FusionFilter(p)
+        out = []
+        for k in range(12):
+            f.update({"a": window(k, KNOWN_0) if k < 6 else
+                      WindowMeasurement(float(k), lost, 0.0, None, float("nan"), stuck),
+                      "b": window(k, KNOWN_0)})
+            out.append((f.posterior.copy(), fault_probabilities(f.state)["a"]))
+        return out
+    stuck, brief, unknown = trace(1.0), trace(0.4), trace(1.0, params._replace(stuck_llr={}))
+    assert stuck[5][1] < 0.01 and stuck[7][1] > 0.5 and stuck[-1][1] > 0.99
+    # stuck for under half the window, or without a training count: no evidence
+    assert max(p for _, p in brief) < 0.01 and max(p for _, p in unknown) < 0.01
+    # the sensor said nothing about the terrain either way: the belief is "b"'s alone
+    for (p_stuck, _), (p_brief, _) in zip(stuck, brief):
+        np.testing.assert_allclose(p_stuck, p_brief, atol=1e-9)

@@ -406,6 +406,12 @@ def test_default_whisker_readout_beats_seed_b_raw_eigenvalues():
     assert acc["default"] >= 0.88 and acc["default"] >= acc["seed_b"] + 0.08
 
 
+def test_default_leg_model_is_one_hot_with_seed_a_forgetting():
+    # the estimator's leg keeps forgetting 0.99 on its 1.5 s windows (docs/defaults.md)
+    leg = default_sensors()["leg"]
+    assert (type(leg).__name__, leg.readout, leg.forgetting) == ("EchoStateClassifier", "onehot", 0.99)
+
+
 def _health_estimator(sensor_health):
     # s1 leg-like (a new terrain mostly looks known to it), s2 whisker-like
     est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
@@ -414,6 +420,32 @@ def _health_estimator(sensor_health):
                            look_alike={"s1": 0.9, "s2": 0.5}, sensor_health=sensor_health,
                            fusion_weights={"s1": 1.0, "s2": 1.0}, random_state=0)
     return est.fit(training())
+
+
+@pytest.mark.parametrize("kind", ["stuck", "flatline"])
+def test_a_frozen_sensor_is_called_faulty_within_ten_seconds(kind):
+    from terrainest.physics.faults import Fault
+
+    recs = course_recordings([("b", 20.0), ("c", 20.0)], 602)
+    onset = 8.0
+    faulty = dict(recs, s2=inject_faults(recs["s2"], faults=[Fault(kind, onset=onset)],
+                                         random_state=0))
+    trace = _health_estimator(True).run(faulty)
+    after = trace.t >= onset + 10.0
+    assert np.all(trace.health["s2"][after] < 0.5) and np.all(trace.health["s1"][after] > 0.9)
+    assert np.all(trace.health["s2"][trace.t < onset] > 0.95)
+    assert trace.accuracy(settle=3.0) >= 0.9  # the other sensor carries the terrain
+
+
+def test_a_sensor_that_loses_samples_for_a_while_is_missing_not_faulty():
+    from terrainest.physics.faults import Fault
+
+    recs = course_recordings([("b", 20.0), ("c", 20.0)], 602)
+    lossy = dict(recs, s2=inject_faults(recs["s2"], faults=[Fault("dropout", onset=8.0, duration=10.0)],
+                                        random_state=0))
+    trace = _health_estimator(True).run(lossy)
+    assert np.all(trace.health["s2"] > 0.9)
+    assert trace.accuracy(settle=3.0) >= 0.9
 
 
 def test_a_sensor_that_alone_departs_from_the_others_loses_its_vote():
