@@ -150,3 +150,25 @@ def test_a_stuck_sensor_is_faulty_within_two_windows_and_leaves_the_terrain_alon
     # the sensor said nothing about the terrain either way: the belief is "b"'s alone
     for (p_stuck, _), (p_brief, _) in zip(stuck, brief):
         np.testing.assert_allclose(p_stuck, p_brief, atol=1e-9)
+
+
+def test_growing_a_class_keeps_each_sensors_fault_probability():
+    # a lone departure of "a" makes it likely faulty; then "new" becomes a known class: the
+    # created class takes "new"'s health beliefs, so every marginal fault probability stays
+    entry, stay = fault_prior(A, LOOK_ALIKE)
+    params = FusionParams(transition=A, floor=0.0,
+                          look_priors={s: look_prior(np.ones(H - 1), v) for s, v in LOOK_ALIKE.items()},
+                          look_mix=1.0, fault_entry=entry, fault_stay=stay)
+    f = FusionFilter(params)
+    for k in range(25):
+        f.update({"a": window(k, UNLIKE_ALL if k >= 5 else KNOWN_0), "b": window(k, KNOWN_0)})
+    before = fault_probabilities(f.state)
+    assert before["a"] > 0.5 > before["b"]
+    A5 = sticky_transition_matrix(H + 1, expected_duration=15.0, dt=0.75, new_state=H)
+    grown_looks = {s: look_prior(np.ones(H), v) for s, v in LOOK_ALIKE.items()}
+    f.grow(params._replace(transition=A5, look_priors=grown_looks))
+    assert all(v.shape == (H + 1,) for v in f.state.faults.values())
+    after = fault_probabilities(f.state)
+    assert after == pytest.approx(before, abs=1e-12)
+    f.update({"a": window(25, np.append(UNLIKE_ALL[:-1], [0.0, 3.0])), "b": window(25, KNOWN_0 + [-3.0])})
+    assert np.isfinite(f.posterior).all() and f.posterior.size == H + 1

@@ -275,7 +275,7 @@ def test_inspect_a_model_file(tmp_path, capsys):
 def test_summarise_model_of_an_estimator():
     from types import SimpleNamespace
 
-    from terrainest.cli import summarise_model
+    from terrainest.summaries import summarise_model
 
     est = SimpleNamespace(classes_=("floor", "sand"), sensor_names_=("leg", "whisker"),
                           channels_={"leg": ("foot_force",), "whisker": ("hall_bottom",)},
