@@ -11,6 +11,7 @@ the dictionary keys.
 function                  seed B
 ========================  ===========================================================
 `detection_rates`         Table I / Fig. 4: new-terrain detection against M_disc
+                          (in `terrainest.evaluation.seed_b_detection`)
 `m_disc_scale_study`      Table I: which reading of eq. 6 gives M_disc its 17-29 scale
 `property_estimates`      Fig. 5 / 10: nearest two terrains and weights (eqs. 8-9)
 `confusion_matrices`      Fig. 8: ten random 70/30 trials, semi-supervised and supervised
@@ -23,28 +24,26 @@ function                  seed B
 
 `synthetic_whisker_recordings` makes cheap stand-in recordings (filtered noise whose spectrum and
 channel covariance depend on the terrain's catalogue parameters) for tests and for trying the
-protocol without the physics rig.
+protocol without the physics rig (`terrainest.evaluation.whisker_data`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from scipy.signal import lfilter
 
 from terrainest._rng import as_generator
+from terrainest.evaluation.seed_b_detection import SCALE_CANDIDATES, detection_rates, m_disc_scale_study
+from terrainest.evaluation.whisker_data import (Recordings, _known, _split, panel,
+                                                synthetic_whisker_recordings)
 from terrainest.models.eigen import EIGENVALUE_FLOOR, EigenFeatureClassifier, _panel_features
 from terrainest.models.novelty import (
-    TRUST_FACTOR,
     NoveltyDetector,
     class_gaussians,
     m_disc_for_acceptance,
     mahalanobis_to_classes,
-    novelty_decision,
-    novelty_score,
 )
 from terrainest.models.properties import (
     estimate_physical_properties,
@@ -60,6 +59,7 @@ __all__ = [
     "synthetic_whisker_recordings",
     "detection_rates",
     "m_disc_scale_study",
+    "SCALE_CANDIDATES",
     "property_estimates",
     "eigen_neighbours",
     "confusion_matrices",
@@ -69,324 +69,6 @@ __all__ = [
     "semi_supervised_stream",
     "run",
 ]
-
-Recordings = Mapping[str, Sequence[Recording]]
-M_DISC_GRID = (17.0, 20.0, 23.0, 26.0, 29.0)
-
-
-# -- data -------------------------------------------------------------------------------------
-def panel(recordings: Recordings, terrains: Sequence[str] | None = None, *,
-          length: int = 150) -> tuple[np.ndarray, np.ndarray]:
-    """Windows of the recordings, labelled by their dictionary key.
-
-    Returns
-    -------
-    X : ndarray, shape (n_windows, n_channels, length)
-    y : ndarray of str, shape (n_windows,)
-    """
-    if not isinstance(recordings, Mapping) or not recordings:
-        raise ValueError("recordings must be a non-empty mapping terrain -> list of Recording")
-    terrains = list(recordings) if terrains is None else list(terrains)
-    Xs, ys = [], []
-    for name in terrains:
-        if name not in recordings:
-            raise ValueError(f"no recordings of terrain {name!r}; have {sorted(recordings)}")
-        recs = recordings[name]
-        if isinstance(recs, Recording):
-            recs = [recs]
-        for rec in recs:
-            X, _ = rec.windows(int(length))
-            Xs.append(X)
-            ys.append(np.full(X.shape[0], name))
-    X = np.concatenate(Xs) if Xs else np.zeros((0, 3, length))
-    if X.shape[0] == 0:
-        raise ValueError(f"recordings of {terrains} give no window of {length} samples")
-    return X, np.concatenate(ys).astype(str)
-
-
-def synthetic_whisker_recordings(terrains: Sequence[str] = ("cobblestone", "brick", "grass", "sand",
-                                                            "floor", "carpet"), *,
-                                 n_recordings: int = 1, duration: float = 60.0,
-                                 sample_rate: float = 100.0, speed: float = 0.2,
-                                 random_state: Any = None) -> dict[str, list[Recording]]:
-    """Stand-in whisker recordings: class-dependent filtered noise on three channels.
-
-    Not physics: a quick generator whose statistics follow the catalogue. Two resonant AR(2)
-    sources drive the whisker: the texture, at ``f_tex = speed / roughness_correlation``
-    (clipped to 2-40 Hz) with amplitude ``10 sqrt(roughness_rms)`` (V), and the contact
-    resonance, at ``f_c = 2.5 log10(E / 1 kPa)`` Hz with damping ratio ``0.05 + 0.25 alpha``
-    (alpha the Hunt-Crossley damping) and amplitude ``0.05 (1 + alpha)``. The three channels see
-    each source through first-order low-pass gains of corner 25, 10 and 4 Hz (bottom, middle,
-    top: the taper separates frequencies), plus a common 3 Hz chassis vibration, Hall-sensor
-    offsets of 2.5 V and white noise; each 1.5 s block's amplitudes vary by the terrain's
-    heterogeneity.
-
-    Returns
-    -------
-    dict
-        terrain -> list of `n_recordings` Recordings (channels ``hall_bottom, hall_middle,
-        hall_top``; labels the terrain name).
-    """
-    from terrainest.physics.terrain import get_terrain
-
-    rng = as_generator(random_state)
-    n = int(round(duration * sample_rate))
-    if n < 2:
-        raise ValueError(f"duration {duration} s gives fewer than 2 samples")
-    fs = float(sample_rate)
-    t = np.arange(n) / fs
-    out: dict[str, list[Recording]] = {}
-    streams = rng.spawn(len(terrains))
-    corners = np.array([25.0, 10.0, 4.0])  # bottom, middle, top
-
-    def resonator(f0: float, zeta: float, noise: np.ndarray) -> np.ndarray:
-        r = math.exp(-zeta * 2 * math.pi * f0 / fs)
-        x = lfilter([1.0], [1.0, -2 * r * math.cos(2 * math.pi * f0 / fs), r * r], noise)
-        return x / max(float(np.std(x)), 1e-12)
-
-    for name, stream in zip(terrains, streams):
-        ter = get_terrain(name)
-        f_tex = float(np.clip(speed / ter.roughness_correlation, 2.0, 40.0))
-        f_c = float(np.clip(2.5 * math.log10(ter.youngs_modulus / 1e3), 2.0, 40.0))
-        zeta = float(np.clip(0.05 + 0.25 * ter.damping, 0.05, 0.6))
-        a_tex = 10.0 * math.sqrt(ter.roughness_rms)
-        a_c = 0.05 * (1.0 + ter.damping)
-        g_tex = 1.0 / np.sqrt(1.0 + (f_tex / corners) ** 2)
-        g_c = 1.0 / np.sqrt(1.0 + (f_c / corners) ** 2)
-        recs = []
-        for child in stream.spawn(int(n_recordings)):
-            blocks = n // 150 + 1
-            m1 = np.repeat(1.0 + ter.heterogeneity * child.standard_normal(blocks), 150)[:n]
-            m2 = np.repeat(1.0 + ter.heterogeneity * child.standard_normal(blocks), 150)[:n]
-            s1 = a_tex * m1 * resonator(f_tex, 0.1, child.standard_normal(n))
-            s2 = a_c * m2 * resonator(f_c, zeta, child.standard_normal(n))
-            chassis = 0.05 * np.sin(2 * np.pi * 3.0 * t + child.uniform(0, 2 * np.pi))
-            chassis = chassis + 0.02 * child.standard_normal(n)
-            sig = (2.5 + g_tex[None, :] * s1[:, None] + g_c[None, :] * s2[:, None]
-                   + np.array([0.3, 0.6, 1.0])[None, :] * chassis[:, None]
-                   + 0.01 * child.standard_normal((n, 3)))
-            recs.append(Recording(t, sig, ("hall_bottom", "hall_middle", "hall_top"),
-                                  np.full(n, ter.name), sample_rate=fs,
-                                  meta={"generator": "synthetic_whisker_recordings", "speed": speed}))
-        out[name] = recs
-    return out
-
-
-def _split(y: np.ndarray, fraction: float, rng: np.random.Generator) -> np.ndarray:
-    """Indices of a random `fraction` of the windows of every class (stratified)."""
-    idx = []
-    for c in np.unique(y):
-        members = np.flatnonzero(y == c)
-        k = max(2, int(round(fraction * members.size)))
-        idx.append(rng.choice(members, size=min(k, members.size), replace=False))
-    return np.sort(np.concatenate(idx))
-
-
-def _known(recordings: Recordings, unknown: str | Sequence[str]) -> list[str]:
-    unknown = [unknown] if isinstance(unknown, str) else list(unknown)
-    for u in unknown:
-        if u not in recordings:
-            raise ValueError(f"unknown terrain {u!r} has no recordings; have {sorted(recordings)}")
-    return [t for t in recordings if t not in unknown]
-
-
-# -- Table I / Fig. 4 -------------------------------------------------------------------------
-def _separation(new: np.ndarray, known: np.ndarray) -> dict[str, float]:
-    """How far the novelty score separates a held-out terrain's windows (`new`) from known
-    ones (`known`), whatever the threshold: the ROC AUC (the probability that a new window
-    scores above a known one) and the share of new windows above the score that flags 10% of
-    the known windows (a threshold chosen on the test windows themselves: a bound on what
-    any M_disc achieves at that false-alarm rate, not an operating point)."""
-    new, known = new[np.isfinite(new)], known[np.isfinite(known)]
-    if new.size == 0 or known.size == 0:
-        return {"auc": float("nan"), "new_detected_at_10pct_flagged": float("nan")}
-    greater = np.mean(new[:, None] > known[None, :])
-    ties = np.mean(new[:, None] == known[None, :])
-    return {"auc": float(greater + 0.5 * ties),
-            "new_detected_at_10pct_flagged": float(np.mean(new > np.quantile(known, 0.9)))}
-
-
-def detection_rates(train: Recordings, test: Recordings, *,
-                    held_out: Sequence[str] = ("cobblestone", "brick", "carpet", "floor"),
-                    m_disc: Sequence[float] = M_DISC_GRID, p_disc: float = 0.7, length: int = 150,
-                    distance: str = "squared", trust_factor: float = TRUST_FACTOR,
-                    random_state: Any = 0) -> dict[str, Any]:
-    """New-terrain detection rate against M_disc, each terrain of `held_out` unknown in turn.
-
-    For every M_disc of the grid the detector's decision (`novelty_decision`) is evaluated
-    under three rules: ``rule="seed"`` with the trust bound ``m_trust = trust_factor * M_disc``
-    (the library default, top-level keys), seed B's literal section V-A (``m_trust = inf``,
-    ``literal_seed_rule``) and eq. 7 alone (``distance_rule``).
-
-    Parameters
-    ----------
-    distance : {"squared", "mahalanobis"}
-        Scale of M_disc (`NoveltyDetector`).
-    trust_factor : float
-        ``m_trust / m_disc`` of the seed rule (>= 1).
-
-    Returns
-    -------
-    dict
-        ``m_disc`` (list), ``held_out`` -> terrain -> ``new_detected`` (fraction of its test
-        windows detected as new, per M_disc), ``known_accepted`` (fraction of the known
-        terrains' test windows accepted as known) and ``known_flagged`` (1 - accepted), the same
-        under ``literal_seed_rule`` and ``distance_rule``, and the score's ``auc`` and
-        ``new_detected_at_10pct_flagged`` (`_separation`); ``mean_new_detected`` (per M_disc).
-    """
-    grid = [float(m) for m in m_disc]
-    if not float(trust_factor) >= 1.0:
-        raise ValueError(f"trust_factor must be >= 1 (m_trust >= m_disc), got {trust_factor!r}")
-    out: dict[str, Any] = {"m_disc": grid, "p_disc": float(p_disc), "distance": distance,
-                           "trust_factor": float(trust_factor), "held_out": {}}
-    rules = (("seed", float(trust_factor)), ("literal", math.inf), ("distance", math.inf))
-    for h in held_out:
-        known = _known(train, h)
-        X, y = panel(train, known, length=length)
-        det = NoveltyDetector(m_disc=grid[0], p_disc=p_disc, distance=distance,
-                              random_state=random_state).fit(X, y)
-        Xk, _ = panel(test, [t for t in known if t in test], length=length)
-        Xn, _ = panel(test, [h], length=length)
-        res: dict[str, Any] = {"new_detected": [], "known_accepted": [], "known_flagged": [],
-                               "literal_seed_rule": {"new_detected": [], "known_accepted": [],
-                                                     "known_flagged": []},
-                               "distance_rule": {"new_detected": [], "known_accepted": [],
-                                                 "known_flagged": []}}
-        dests = {"seed": res, "literal": res["literal_seed_rule"], "distance": res["distance_rule"]}
-        scores = {}
-        for Xs, is_new in ((Xn, True), (Xk, False)):
-            F = det.features(Xs)
-            pmax = det.readout_._proba_features(F).max(axis=1)
-            score = novelty_score(det.distances_from_features(F).min(axis=1), distance)
-            scores[is_new] = score
-            for m in grid:
-                for name, factor in rules:
-                    rule = "distance" if name == "distance" else "seed"
-                    value = novelty_decision(pmax, score, m_disc=m, p_disc=float(p_disc), rule=rule,
-                                             m_trust=factor * m)
-                    dest = dests[name]
-                    if is_new:
-                        dest["new_detected"].append(float(np.mean(value < 0)))
-                    else:
-                        dest["known_accepted"].append(float(np.mean(value >= 0)))
-                        dest["known_flagged"].append(float(np.mean(value < 0)))
-        res.update(_separation(scores[True], scores[False]))
-        out["held_out"][h] = res
-    out["mean_new_detected"] = [float(np.mean([out["held_out"][h]["new_detected"][i] for h in held_out]))
-                                for i in range(len(grid))]
-    return out
-
-
-def _candidate_scores(F: np.ndarray, y: np.ndarray, Ft: np.ndarray, kind: str) -> np.ndarray:
-    """Nearest-class Mahalanobis distance (eq. 6) of the rows of Ft under one reading of C_D."""
-    classes = np.unique(y)
-    if kind == "library":  # standardised features, shrunk correlations + ridge, per class
-        mu, s = F.mean(axis=0), F.std(axis=0)
-        s = np.where(s > 1e-12, s, 1.0)
-        Z, Zt = (F - mu) / s, (Ft - mu) / s
-        g = class_gaussians(Z, y, classes)
-        return mahalanobis_to_classes(Zt, g).min(axis=1)
-    means = np.stack([F[y == c].mean(axis=0) for c in classes])
-    covs = [np.cov(F[y == c], rowvar=False) for c in classes]
-    if kind == "class_inverse":
-        precs = [np.linalg.inv(c) for c in covs]
-    elif kind == "class_pinv":
-        precs = [np.linalg.pinv(c, rcond=1e-10, hermitian=True) for c in covs]
-    elif kind == "pooled_within":
-        W = sum(c * (np.sum(y == k) - 1) for c, k in zip(covs, classes)) / (y.size - classes.size)
-        precs = [np.linalg.inv(W)] * classes.size
-    elif kind in ("dataset", "nearest_window"):
-        P = np.linalg.pinv(np.cov(F, rowvar=False), rcond=1e-10, hermitian=True)
-        if kind == "nearest_window":
-            best = np.full(Ft.shape[0], np.inf)
-            for i in range(0, F.shape[0], 256):
-                D = Ft[:, None, :] - F[None, i:i + 256]
-                q = np.einsum("nmi,ij,nmj->nm", D, P, D)
-                best = np.minimum(best, np.sqrt(np.maximum(q, 0.0)).min(axis=1))
-            return best
-        precs = [P] * classes.size
-    else:
-        raise ValueError(f"unknown covariance reading {kind!r}")
-    out = np.full(Ft.shape[0], np.inf)
-    for m, P in zip(means, precs):
-        D = Ft - m
-        out = np.minimum(out, np.sqrt(np.maximum(np.einsum("ni,ij,nj->n", D, P, D), 0.0)))
-    return out
-
-
-SCALE_CANDIDATES = (
-    ("log", "library"), ("log", "class_inverse"), ("log", "pooled_within"), ("log", "dataset"),
-    ("raw", "library"), ("raw", "class_inverse"), ("raw", "class_pinv"), ("raw", "pooled_within"),
-    ("raw", "dataset"), ("raw", "nearest_window"),
-)
-"""(features, covariance) readings of eq. 6 compared by `m_disc_scale_study`."""
-
-
-def m_disc_scale_study(train: Recordings, test: Recordings, *, unknown: str = "carpet",
-                       m_disc: Sequence[float] = (17.0, 23.0, 29.0), p_disc: float = 0.7,
-                       length: int = 150, random_state: Any = 0) -> dict[str, Any]:
-    """Which reading of seed B's eq. 6 puts a sensible M_disc at 17-29 (Table I's scale)?
-
-    Every candidate computes the nearest-class distance ``d`` of each test window; eq. 7 is then
-    applied to ``d`` and to ``d^2`` at every M_disc of the grid, under seed B's literal
-    section V-A rule (``seed``: a readout probability above `p_disc` means known) and eq. 7
-    alone (``distance``). Readings (`SCALE_CANDIDATES`), each on ``"log"`` features
-    (``[R_vec, log R_val]``, the library's) and ``"raw"`` features (``[R_vec, R_val]``, seed B's
-    eq. 3):
-
-    - ``library``: standardised features, per-class covariance with shrunk correlations and a
-      ridge (`NoveltyDetector`);
-    - ``class_inverse`` / ``class_pinv``: per-class sample covariance, inverse or
-      pseudo-inverse, no regularisation;
-    - ``pooled_within``: one within-class covariance pooled over the known classes;
-    - ``dataset``: the covariance of the whole known data set (eq. 6's ``C_D`` read as the
-      covariance of the "existing data reservoir feature base");
-    - ``nearest_window``: distance to the nearest training window under the data-set
-      covariance instead of to a class mean.
-
-    The readout of the seed rule is `EigenFeatureClassifier` on the same features.
-
-    Returns
-    -------
-    dict
-        ``m_disc``, ``unknown``, ``candidates`` -> ``"{features}|{reading}|{d or d2}"`` ->
-        ``median_known``, ``median_new`` (median score of known / unknown test windows) and per
-        rule (``seed``, ``distance``) ``new_detected`` and ``known_flagged`` lists (per M_disc).
-    """
-    grid = [float(m) for m in m_disc]
-    known = _known(train, unknown)
-    X, y = panel(train, known, length=length)
-    Xk, _ = panel(test, [t for t in known if t in test], length=length)
-    Xn, _ = panel(test, [unknown], length=length)
-    Xt = np.concatenate([Xk, Xn])
-    is_new = np.arange(Xt.shape[0]) >= Xk.shape[0]
-    out: dict[str, Any] = {"m_disc": grid, "unknown": unknown, "p_disc": float(p_disc),
-                           "candidates": {}}
-    for feats in ("log", "raw"):
-        floor = EIGENVALUE_FLOOR if feats == "log" else None
-        F, Ft = _panel_features(X, 1, floor), _panel_features(Xt, 1, floor)
-        readout = EigenFeatureClassifier(log_eigenvalues=feats == "log", random_state=random_state)
-        readout.n_channels_ = X.shape[1]
-        pmax = readout._fit_features(F, y)._proba_features(Ft).max(axis=1)
-        for f_kind, reading in SCALE_CANDIDATES:
-            if f_kind != feats:
-                continue
-            d = _candidate_scores(F, y, Ft, reading)
-            for power, tag in ((1, "d"), (2, "d2")):
-                score = d**power
-                entry: dict[str, Any] = {"median_known": float(np.median(score[~is_new])),
-                                         "median_new": float(np.median(score[is_new]))}
-                for rule in ("seed", "distance"):
-                    nd, kf = [], []
-                    for m in grid:
-                        new = novelty_decision(pmax, score, m_disc=m, p_disc=float(p_disc),
-                                               rule=rule) < 0
-                        nd.append(float(np.mean(new[is_new])))
-                        kf.append(float(np.mean(new[~is_new])))
-                    entry[rule] = {"new_detected": nd, "known_flagged": kf}
-                out["candidates"][f"{feats}|{reading}|{tag}"] = entry
-    return out
-
 
 # -- Fig. 5 / 10 ------------------------------------------------------------------------------
 def property_estimates(train: Recordings, test: Recordings, *,

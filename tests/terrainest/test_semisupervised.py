@@ -356,7 +356,7 @@ def test_protocol_detection_rates(recordings):
 
 
 def test_separation_is_the_auc_and_the_detection_at_ten_percent_false_alarms():
-    from terrainest.evaluation.seed_b import _separation
+    from terrainest.evaluation.seed_b_detection import _separation
     known = np.arange(100.0)  # its 0.9 quantile is 89.1
     got = _separation(np.array([95.0, 89.0, 50.0, np.nan]), known)
     assert got["new_detected_at_10pct_flagged"] == pytest.approx(1 / 3)
