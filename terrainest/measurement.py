@@ -35,8 +35,8 @@ from sklearn.preprocessing import StandardScaler
 from terrainest._rng import as_generator
 from terrainest.filters.likelihood import posterior_to_loglik
 from terrainest.models._validation import check_labels, check_panel
-from terrainest.models.novelty import (ClassGaussians, class_gaussians,
-                                       squared_mahalanobis_to_classes)
+from terrainest.models.gaussians import (ClassGaussians, class_gaussians,
+                                         squared_mahalanobis_to_classes)
 from terrainest.models.runs import between_run_covariance, run_counts, widen
 from terrainest.models.spectral import spectral_features
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from terrainest.models.novelty import ClassGaussians, gaussians_from_covariances
+from terrainest.models.gaussians import ClassGaussians, gaussians_from_covariances
 
 __all__ = ["run_counts", "between_run_covariance", "widen"]
 
