@@ -10,7 +10,8 @@ takes the filtered belief of the last window and every sensor's `WindowMeasureme
    observer finds disturbed gives no novelty evidence (its "new" entry is set to 0); the row is
    floored (`terrainest.filters.floor_loglik`: one window moves the log-odds by at most
    ``log(1/floor)``) and tempered by ``w = clip(weight * r, 0, 1)`` (the sensor's fusion weight,
-   or its solo weight when no other sensor measured the window);
+   or its solo weight when no other sensor measured the window: a window of reliability 0,
+   lost, stuck or cut out, is not measured);
 3. under "new", each sensor's row is scored under its predicted look belief, which the window
    then updates (a held look, ``look_memory``, or a Polya urn over the visit's mix, ``look_mix``);
 4. with a fault prior (`FusionParams.fault_entry` > 0), each sensor is *healthy* or *faulty*, a
@@ -298,7 +299,9 @@ def fuse_terms(state: FusionState, measurements: Mapping[str, WindowMeasurement]
     present = False
     rows, weights, looks = {}, {}, dict(state.looks)
     predicted_faults, faulty = _predicted_faults(state, measurements, params), {}
-    measured = [s for s, m in measurements.items() if not np.isnan(np.asarray(m.loglik, float)).all()]
+    measured = [s for s, m in measurements.items()  # scored, with some reliable samples
+                if not np.isnan(np.asarray(m.loglik, float)).all()
+                and _reliability(m, predicted, params.new_terrain)[0] > 0]
     for s, m in measurements.items():
         if s in predicted_faults and m.stuck >= STUCK:
             faulty[s] = _stuck(predicted_faults[s], params.stuck_llr.get(s, 0.0))

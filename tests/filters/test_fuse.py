@@ -115,6 +115,10 @@ def test_a_window_only_one_sensor_measured_takes_its_solo_weight():
     assert state.terms.weights == {"a": 0.0, "b": 0.5}
     state, _ = fuse_step(state, {"a": window(1, row), "b": window(1, row)}, params)
     assert state.terms.weights == {"a": 1.0, "b": 0.0}
+    # a window scored but without a reliable sample (stuck, cut out) is not measured either
+    stuck = WindowMeasurement(2.0, row, 1.0, np.zeros(H), float("nan"), 1.0)
+    state, _ = fuse_step(state, {"a": stuck, "b": window(2, row)}, params)
+    assert state.terms.weights == {"a": 0.0, "b": 0.5}
 
 
 def test_stuck_llr_is_half_against_laplace_rule_on_the_training_windows():
