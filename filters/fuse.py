@@ -299,9 +299,9 @@ def fuse_terms(state: FusionState, measurements: Mapping[str, WindowMeasurement]
     present = False
     rows, weights, looks = {}, {}, dict(state.looks)
     predicted_faults, faulty = _predicted_faults(state, measurements, params), {}
-    measured = [s for s, m in measurements.items()  # scored, with some reliable samples
-                if not np.isnan(np.asarray(m.loglik, float)).all()
-                and _reliability(m, predicted, params.new_terrain)[0] > 0]
+    scored = {s: _reliability(m, predicted, params.new_terrain) for s, m in measurements.items()
+              if not np.isnan(np.asarray(m.loglik, float)).all()}
+    measured = [s for s, (rel, _) in scored.items() if rel > 0]  # with some reliable samples
     for s, m in measurements.items():
         if s in predicted_faults and m.stuck >= STUCK:
             faulty[s] = _stuck(predicted_faults[s], params.stuck_llr.get(s, 0.0))
@@ -313,7 +313,7 @@ def fuse_terms(state: FusionState, measurements: Mapping[str, WindowMeasurement]
         if np.isnan(ll).all():
             rows[s], weights[s] = ll, 0.0
             continue
-        rel, undisturbed = _reliability(m, predicted, params.new_terrain)
+        rel, undisturbed = scored[s]
         ll = ll.copy()
         if params.new_terrain and undisturbed < params.novelty_min_reliability:
             ll[-1] = 0.0  # a bumped or stuck window looks unusual: no novelty evidence

@@ -125,7 +125,7 @@ def test_the_command_line_passes_the_training_setup_to_the_protocol(monkeypatch,
     assert "train_recordings must be a whole number >= 1" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("module", ["faults", "seed_a"])
+@pytest.mark.parametrize("module", ["faults", "seed_a", "seed_b"])
 def test_the_other_protocols_check_train_seconds_before_simulating(module, monkeypatch):
     import importlib
 
@@ -134,6 +134,8 @@ def test_the_other_protocols_check_train_seconds_before_simulating(module, monke
 
     monkeypatch.setattr(common, "training_recordings", fake)
     proto = importlib.import_module(f"terrainest.evaluation.{module}")
+    if hasattr(proto, "_simulate"):  # seed-b simulates the whisker rig itself
+        monkeypatch.setattr(proto, "_simulate", fake)
     for bad in (0, -5.0, float("nan")):
         with pytest.raises(ValueError, match="train_seconds must be a positive number"):
             proto.run(seed=0, train_seconds=bad)
