@@ -12,6 +12,7 @@ from terrainest.recording import Recording, load_recording  # noqa: I001
 from terrainest.csvlog import read_csv
 from terrainest import physics, filters  # noqa: F401
 from terrainest.models import (
+    ConvolutionFeatureClassifier,
     EchoStateClassifier,
     EigenFeatureClassifier,
     ForwardModelDetector,
@@ -38,7 +39,7 @@ __all__ = [
     "EchoStateClassifier", "ForwardModelDetector", "StdDevClassifier", "MetrologyClassifier",
     "eigen_features", "EigenFeatureClassifier", "NoveltyDetector",
     "SemiSupervisedTerrainClassifier", "estimate_properties", "estimate_physical_properties",
-    "SpectralFeatureClassifier", "TerrainEstimator", "BeliefTrace", "save_model", "load_model",
+    "SpectralFeatureClassifier", "ConvolutionFeatureClassifier", "TerrainEstimator", "BeliefTrace", "save_model", "load_model",
     "load_log_folder", "LogFolder", "resample", "common_rate", "MeasurementModel",
     "check_measurement_model", "TrainingDataWarning", "__version__",
 ]

@@ -21,6 +21,7 @@ from fuzzing import fuzz_examples, fuzz_settings
 from terrainest import (
     EchoStateClassifier,
     EigenFeatureClassifier,
+    ConvolutionFeatureClassifier,
     ForwardModelDetector,
     MetrologyClassifier,
     NoveltyDetector,
@@ -42,10 +43,13 @@ FACTORIES = {
     "novelty": lambda: NoveltyDetector(random_state=0),
     "semisupervised": lambda: SemiSupervisedTerrainClassifier(random_state=0),
     "spectral": lambda: SpectralFeatureClassifier(n_bands=6),
+    "convolution": lambda: ConvolutionFeatureClassifier(n_features=200),
     "forward": lambda: ForwardModelDetector(n_reservoir=20, random_state=0),
 }
 NAMES = sorted(FACTORIES)
-PROBA = {"esn", "esn_level", "eigen", "semisupervised", "spectral", "forward"}
+PROBA = {"esn", "esn_level", "eigen", "semisupervised", "spectral", "convolution", "forward"}
+#: Models that score a window with no valid sample by filling it (their tests skip such windows).
+FILLED = ("spectral", "convolution")
 UNDECIDED = {"", "unknown", "new"}
 
 
@@ -128,7 +132,7 @@ def test_fitted_models_separate_the_training_terrains(fitted, name):
         assert np.mean(pred == y) > 0.6, (name, pred)
 
 
-@pytest.mark.parametrize("name", [n for n in NAMES if n != "spectral"])
+@pytest.mark.parametrize("name", [n for n in NAMES if n not in FILLED])
 @FUZZ
 @given(X=panels())
 def test_predict_on_any_windows_is_valid(fitted, name, X):
@@ -136,11 +140,12 @@ def test_predict_on_any_windows_is_valid(fitted, name, X):
     check_output(name, models[name], X, np.unique(y))
 
 
+@pytest.mark.parametrize("name", FILLED)
 @FUZZ
 @given(X=panels(allow_empty_windows=False))
-def test_spectral_predict_on_any_windows_is_valid(fitted, X):
+def test_filling_models_predict_on_any_windows_is_valid(fitted, name, X):
     models, _, y = fitted
-    check_output("spectral", models["spectral"], X, np.unique(y))
+    check_output(name, models[name], X, np.unique(y))
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -237,6 +242,8 @@ ABSURD = {
                        ("n_per_class", 1), ("agree_distance", -1.0), ("distance", "manhattan"),
                        ("ridge", math.inf)],
     "spectral": [("C", 0.0), ("C", math.nan), ("n_bands", 0), ("n_bands", 2.5)],
+    "convolution": [("C", 0.0), ("C", math.inf), ("n_features", 0), ("n_features", 2.5),
+                    ("n_features", True)],
     "forward": [("input_channel", 1), ("target_channel", 7), ("forgetting", 0.0),
                 ("warmup", -0.1), ("novelty_quantile", 1.0), ("beta", math.nan)],
 }
@@ -304,7 +311,7 @@ def reloaded(fitted, tmp_path_factory):
             if "_SAVED" in vars(type(m))}
 
 
-@pytest.mark.parametrize("name", [n for n in NAMES if n != "spectral"])
+@pytest.mark.parametrize("name", [n for n in NAMES if n not in FILLED])
 @settings(FUZZ, max_examples=fuzz_examples(10))
 @given(X=panels(max_exp=6))
 def test_saved_models_predict_identically(fitted, reloaded, name, X):
@@ -317,10 +324,11 @@ def test_saved_models_predict_identically(fitted, reloaded, name, X):
         np.testing.assert_array_equal(b.predict_proba(X), a.predict_proba(X))
 
 
+@pytest.mark.parametrize("name", FILLED)
 @settings(FUZZ, max_examples=fuzz_examples(10))
 @given(X=panels(max_exp=6, allow_empty_windows=False))
-def test_saved_spectral_model_predicts_identically(fitted, reloaded, X):
-    a, b = fitted[0]["spectral"], reloaded["spectral"]
+def test_saved_filling_models_predict_identically(fitted, reloaded, name, X):
+    a, b = fitted[0][name], reloaded[name]
     np.testing.assert_array_equal(b.predict_proba(X), a.predict_proba(X))
 
 

@@ -14,23 +14,11 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
-from sklearn.linear_model import LogisticRegression
-from sklearn.preprocessing import StandardScaler
 
-from terrainest.models._validation import check_labels, check_panel
+from terrainest.models._validation import check_panel
+from terrainest.models.readout import LogisticReadoutMixin, fill_nan
 
 __all__ = ["spectral_features", "SpectralFeatureClassifier"]
-
-
-def _fill_nan(X: np.ndarray) -> np.ndarray:
-    """Replace NaN samples by the channel's window mean (0 for an all-NaN channel)."""
-    lost = np.isnan(X)
-    if not lost.any():
-        return X
-    count = (~lost).sum(axis=2, keepdims=True)
-    total = np.where(lost, 0.0, X).sum(axis=2, keepdims=True)
-    mean = np.divide(total, count, out=np.zeros_like(total), where=count > 0)
-    return np.where(lost, mean, X)
 
 
 def spectral_features(X: Any, *, n_bands: int = 24, correlations: bool = True,
@@ -57,7 +45,7 @@ def spectral_features(X: Any, *, n_bands: int = 24, correlations: bool = True,
         correlations]``. Power is of the mean-removed, Hann-windowed signal in the input unit
         squared. A constant channel gives finite values (log of a 1e-12 floor; correlation 0).
     """
-    X = _fill_nan(check_panel(X, allow_nan=True))
+    X = fill_nan(check_panel(X, allow_nan=True))
     if not (isinstance(n_bands, (int, np.integer)) and n_bands >= 1):
         raise ValueError(f"n_bands must be a positive integer, got {n_bands!r}")
     n, c, length = X.shape
@@ -84,7 +72,7 @@ def spectral_features(X: Any, *, n_bands: int = 24, correlations: bool = True,
     return np.concatenate(parts, axis=1)
 
 
-class SpectralFeatureClassifier(ClassifierMixin, BaseEstimator):
+class SpectralFeatureClassifier(LogisticReadoutMixin, ClassifierMixin, BaseEstimator):
     """Spectral features + standardised multinomial logistic regression.
 
     Parameters
@@ -125,54 +113,5 @@ class SpectralFeatureClassifier(ClassifierMixin, BaseEstimator):
         return spectral_features(X, n_bands=self.n_bands, correlations=self.correlations,
                                  moments=self.moments)
 
-    def fit(self, X: Any, y: Any) -> "SpectralFeatureClassifier":
-        """Fit on windows `X` (n_windows, n_channels, length) with terrain labels `y`."""
-        X = check_panel(X, allow_nan=True)
-        y = check_labels(y, X.shape[0])
-        if not (np.isfinite(self.C) and self.C > 0):
-            raise ValueError(f"C must be positive, got {self.C}")
-        if np.isnan(X).all(axis=(1, 2)).any():
-            raise ValueError("X holds a window with no valid sample at all; drop it before fit")
-        self.classes_ = np.unique(y)
-        if self.classes_.size < 2:
-            raise ValueError("fit needs windows of at least two terrains")
-        self.n_channels_ = X.shape[1]
-        self.length_ = X.shape[2]
-        F = self._features(X)
-        self.scaler_ = StandardScaler().fit(F)
-        self.readout_ = LogisticRegression(C=self.C, max_iter=self.max_iter).fit(
-            self.scaler_.transform(F), y)
-        self.class_prior_ = np.array([np.mean(y == k) for k in self.classes_])
-        return self
-
-    def _check_fitted(self, X: Any) -> np.ndarray:
-        if not hasattr(self, "readout_"):
-            raise ValueError("this SpectralFeatureClassifier is not fitted; call fit first")
-        X = check_panel(X, n_channels=self.n_channels_, allow_nan=True)
-        if X.shape[2] != self.length_:
-            raise ValueError(f"X has windows of length {X.shape[2]} samples but the model was "
-                             f"fitted on windows of length {self.length_}")
-        return X
-
-    def predict_proba(self, X: Any) -> np.ndarray:
-        """Class probabilities, shape (n_windows, n_classes), columns in `classes_` order."""
-        X = self._check_fitted(X)
-        return self.readout_.predict_proba(self.scaler_.transform(self._features(X)))
-
-    def log_likelihoods(self, X: Any) -> np.ndarray:
-        """Scaled log-likelihoods ``log p(k | x) - log pi_k``, shape (n_windows, n_classes).
-
-        The readout's log posterior divided by the training prior `class_prior_` (natural log,
-        columns in `classes_` order): the likelihood up to a term common to the classes of one
-        window. Rows of windows without a single valid sample are all NaN.
-        """
-        X = self._check_fitted(X)
-        out = self.readout_.predict_log_proba(self.scaler_.transform(self._features(X)))
-        out = out - np.log(self.class_prior_)[None, :]
-        out[np.isnan(X).all(axis=(1, 2))] = np.nan
-        return out
-
-    def predict(self, X: Any) -> np.ndarray:
-        """Most probable terrain of each window, shape (n_windows,)."""
-        proba = self.predict_proba(X)
-        return self.classes_[np.argmax(proba, axis=1)]
+    def _fit_features(self, X: np.ndarray) -> np.ndarray:
+        return self._features(X)

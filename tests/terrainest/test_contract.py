@@ -51,6 +51,8 @@ MODELS = {
     "forward": (lambda: terrainest.ForwardModelDetector(n_reservoir=30, random_state=0), walk),
     "novelty": (lambda: terrainest.NoveltyDetector(), lambda: panel(3)),
     "spectral": (lambda: terrainest.SpectralFeatureClassifier(n_bands=8), lambda: panel(2)),
+    "convolution": (lambda: terrainest.ConvolutionFeatureClassifier(n_features=300),
+                    lambda: panel(2)),
 }
 
 
@@ -67,7 +69,8 @@ def test_every_shipped_model_keeps_the_contract(name):
 def test_log_likelihoods_are_natural_logs_consistent_with_the_posteriors():
     """For the models whose posterior is Bayes' rule on their likelihoods, softmax(ll + log
     prior) is predict_proba: the likelihoods are natural logs in classes_ order."""
-    for name in ("eigen", "stddev", "metrology", "forward", "spectral", "esn_onehot"):
+    for name in ("eigen", "stddev", "metrology", "forward", "spectral", "convolution",
+                 "esn_onehot"):
         make, data = MODELS[name]
         X, y = data()
         model = make().fit(X, y)

@@ -188,3 +188,25 @@ def test_a_changed_folder_is_read_again(folder, tmp_path):
     shutil.rmtree(copy / "gravel")
     again = logs._folder(copy, None)
     assert again is not first and "gravel" not in again.terrains
+
+
+def test_window_scores_rank_a_model_that_sees_the_spectra_above_one_that_cannot(folder):
+    """The AR poles differ in the spectra, not in level or spread: band powers separate them,
+    a model of the windows' means alone cannot."""
+    from terrainest.evaluation.log_windows import window_scores
+    from terrainest.models.baselines import StdDevClassifier
+    from terrainest.models.spectral import SpectralFeatureClassifier
+
+    out = window_scores(folder, {"spectral": lambda: SpectralFeatureClassifier(n_bands=8),
+                                 "mean": StdDevClassifier}, seed=0, splits=2)
+    assert set(out) == {"imu", "pro"}
+    imu = out["imu"]
+    assert len(imu["spectral"]["accuracy"]["per_split"]) == 2
+    assert imu["spectral"]["accuracy"]["mean"] > 0.8
+    assert imu["mean"]["accuracy"]["mean"] < 0.6
+    assert imu["spectral"]["log_loss"]["mean"] < imu["mean"]["log_loss"]["mean"]
+    again = window_scores(folder, {"spectral": lambda: SpectralFeatureClassifier(n_bands=8)},
+                          seed=0, splits=2)
+    assert again["imu"]["spectral"]["accuracy"] == imu["spectral"]["accuracy"]
+    with pytest.raises(ValueError, match="models is empty"):
+        window_scores(folder, {}, seed=0)
