@@ -27,6 +27,9 @@ __all__ = ["M_DISC_GRID", "SCALE_CANDIDATES", "detection_rates", "m_disc_scale_s
 
 M_DISC_GRID = (17.0, 20.0, 23.0, 26.0, 29.0)
 
+#: The M_disc of seed B's Fig. 4 (94.6% average detection over gravel, brick, carpet and flat).
+SEED_M_DISC = 20.0
+
 
 def _separation(new: np.ndarray, known: np.ndarray) -> dict[str, float]:
     """How far the novelty score separates a held-out terrain's windows (`new`) from known
@@ -69,7 +72,9 @@ def detection_rates(train: Recordings, test: Recordings, *,
         windows detected as new, per M_disc), ``known_accepted`` (fraction of the known
         terrains' test windows accepted as known) and ``known_flagged`` (1 - accepted), the same
         under ``literal_seed_rule`` and ``distance_rule``, and the score's ``auc`` and
-        ``new_detected_at_10pct_flagged`` (`_separation`); ``mean_new_detected`` (per M_disc).
+        ``new_detected_at_10pct_flagged`` (`_separation`); where the grid holds seed B's
+        M_disc of 20, ``new_detected_at_20`` and ``known_flagged_at_20`` (the seed rule's);
+        ``mean_new_detected`` (per M_disc).
     """
     grid = [float(m) for m in m_disc]
     if not float(trust_factor) >= 1.0:
@@ -108,6 +113,10 @@ def detection_rates(train: Recordings, test: Recordings, *,
                         dest["known_accepted"].append(float(np.mean(value >= 0)))
                         dest["known_flagged"].append(float(np.mean(value < 0)))
         res.update(_separation(scores[True], scores[False]))
+        if SEED_M_DISC in grid:  # seed B's Fig. 4 operating point
+            at = grid.index(SEED_M_DISC)
+            res["new_detected_at_20"] = res["new_detected"][at]
+            res["known_flagged_at_20"] = res["known_flagged"][at]
         out["held_out"][h] = res
     out["mean_new_detected"] = [float(np.mean([out["held_out"][h]["new_detected"][i] for h in held_out]))
                                 for i in range(len(grid))]
