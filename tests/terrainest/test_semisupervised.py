@@ -425,3 +425,9 @@ def test_protocol_run_on_whisker_rig():
     json.dumps(res)
     assert res["fig_8"]["supervised"]["accuracy"]["mean"] > 0.5
     assert res["calibrated"]["rule"] == "distance"
+    fig_11 = res["fig_11"]
+    assert fig_11["classifier_floor"] == fig_11["disturbed"]["accuracy"]
+    assert fig_11["estimator_floor"] == fig_11["estimator"]["disturbed"]["accuracy"]
+    assert fig_11["estimator"]["clean"]["accuracy"] >= 0.9  # the estimator knows clean floor
+    for held_out in res["table_1"]["held_out"].values():
+        assert 0.0 <= held_out["new_detected_at_20"] <= 1.0
