@@ -11,10 +11,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any, Callable, Sequence
+
+from terrainest.cli_evaluate import EVALUATE_OPTIONS, PROTOCOLS, _add_evaluate  # noqa: F401
+from terrainest.cli_output import (_emit, _fmt, _format_result, _json_flag,  # noqa: F401
+                                   _quiet_flag, _table)
 
 __all__ = ["main", "build_parser", "USER_ERRORS"]
 
@@ -22,32 +25,6 @@ __all__ = ["main", "build_parser", "USER_ERRORS"]
 USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, FileNotFoundError, IsADirectoryError,
                                                 NotADirectoryError, PermissionError, FileExistsError)
 
-
-def _fmt(value: Any) -> str:
-    if isinstance(value, float):
-        if math.isinf(value):
-            return "inf"
-        if value == 0:
-            return "0"
-        if abs(value) >= 1e4 or abs(value) < 1e-3:
-            return f"{value:.3g}"
-        return f"{value:.4g}"
-    return str(value)
-
-
-def _table(rows: list[list[str]], header: list[str]) -> str:
-    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths)),
-             "  ".join("-" * w for w in widths)]
-    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
-    return "\n".join(lines)
-
-
-
-def _emit(args: argparse.Namespace, data: Any, text: str) -> int:
-    """Print `data` as JSON with ``--json``, else `text`; exit status 0."""
-    print(json.dumps(data, indent=2) if args.json else text)
-    return 0
 
 # -- terrains ---------------------------------------------------------------------------------
 def _cmd_terrains(args: argparse.Namespace) -> int:
@@ -258,99 +235,6 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                         "quick": report["quick"]}, format_table(report))
 
 
-# -- evaluate -----------------------------------------------------------------------------------
-PROTOCOLS = {
-    "borealtc": "terrainest.evaluation.borealtc",
-    "filter": "terrainest.evaluation.filter_study",
-    "seed-a": "terrainest.evaluation.seed_a",
-    "seed-b": "terrainest.evaluation.seed_b",
-    "whisker-calibration": "terrainest.evaluation.whisker_calibration",
-    "leg-calibration": "terrainest.evaluation.leg_calibration",
-    "model": "terrainest.evaluation.model_eval",
-    "faults": "terrainest.evaluation.faults",
-    "logs": "terrainest.evaluation.logs",
-}
-
-
-#: The options of ``terrainest evaluate`` passed on to a protocol's ``run``: option -> keyword.
-EVALUATE_OPTIONS = {"--seed": "seed", "--data": "data", "--model": "model", "--quick": "quick",
-                    "--train-seconds": "train_seconds", "--train-recordings": "train_recordings",
-                    "--config": "config", "--splits": "splits", "--open-set": "open_set",
-                    "--workers": "workers", "--scheduler": "scheduler", "--window": "window_s"}
-
-
-def _protocol_kwargs(args: argparse.Namespace, run: Callable[..., Any]) -> dict[str, Any]:
-    """The keywords of `run` for the options the user gave; ValueError for one it does not take.
-
-    An option counts as given when it differs from its unset default (None, or False for a
-    flag); every given option must be a keyword of the protocol's `run`, so none is dropped.
-    """
-    import inspect
-
-    params = inspect.signature(run).parameters
-    takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
-    accepted = sorted(opt for opt, key in EVALUATE_OPTIONS.items() if key in params)
-    kwargs: dict[str, Any] = {}
-    for option, key in EVALUATE_OPTIONS.items():
-        value = getattr(args, key)
-        if value is None or value is False:
-            continue
-        if key not in params and not takes_any:
-            raise ValueError(f"protocol {args.protocol!r} does not take {option}; it takes "
-                             f"{', '.join(accepted) or 'no options'}")
-        kwargs[key] = value
-    options = {key: opt for opt, key in EVALUATE_OPTIONS.items()}
-    for key, p in params.items():
-        if p.kind is p.KEYWORD_ONLY and p.default is p.empty and key not in kwargs:
-            raise ValueError(f"protocol {args.protocol!r} needs {options.get(key, key)}")
-    if "data" in kwargs and args.protocol != "model":
-        if len(kwargs["data"]) > 1:
-            raise ValueError(f"protocol {args.protocol!r} reads one --data folder")
-        kwargs["data"] = kwargs["data"][0]
-    if "progress" in params:
-        kwargs["progress"] = not args.json
-    return kwargs
-
-
-def _cmd_evaluate(args: argparse.Namespace) -> int:
-    import importlib
-
-    if args.protocol not in PROTOCOLS:
-        raise ValueError(f"unknown protocol {args.protocol!r}; choose one of {sorted(PROTOCOLS)}")
-    if args.protocol == "model" and args.model is None:
-        raise ValueError("--protocol model needs --model FILE (from `terrainest train`) and --data DIR")
-    module = importlib.import_module(PROTOCOLS[args.protocol])
-    kwargs = _protocol_kwargs(args, module.run)
-    if args.model is not None and not Path(args.model).exists():
-        raise FileNotFoundError(f"no such model file: {args.model}")
-    result = module.run(**kwargs)
-    if args.out:
-        Path(args.out).write_text(json.dumps(result, indent=2))
-    return _emit(args, result, _format_result(result))
-
-
-def _format_result(result: Any, indent: int = 0) -> str:
-    pad = "  " * indent
-    lines = []
-    if isinstance(result, dict):
-        for k, v in result.items():
-            if isinstance(v, dict):
-                lines.append(f"{pad}{k}:")
-                lines.append(_format_result(v, indent + 1))
-            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v) and len(v) <= 12:
-                lines.append(f"{pad}{k}:")  # a short list of records: one line each
-                for x in v:
-                    lines.append(f"{pad}  - " + ", ".join(
-                        f"{a}: {_fmt(b) if isinstance(b, float) else b}" for a, b in x.items()))
-            elif isinstance(v, list) and len(v) > 12:
-                lines.append(f"{pad}{k}: [{len(v)} values]")
-            else:
-                lines.append(f"{pad}{k}: {_fmt(v) if isinstance(v, float) else v}")
-    else:
-        lines.append(f"{pad}{result}")
-    return "\n".join(lines)
-
-
 # -- train ------------------------------------------------------------------------------------
 def _training_recordings(folders: Sequence[str], job: Any) -> dict[str, list]:
     """Rig name -> the recordings of the dataset folders of that rig (one stage per folder)."""
@@ -427,15 +311,6 @@ def _pct(v: Any) -> str:
 Command = Callable[[argparse.Namespace], int]
 
 
-def _json_flag(p: argparse.ArgumentParser, help: str = "print machine-readable JSON") -> None:
-    p.add_argument("--json", action="store_true", help=help)
-
-
-def _quiet_flag(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--quiet", action="store_true",
-                   help="no progress bar (there is none anyway when standard error is not a terminal)")
-
-
 def _add_terrains(sub: Any) -> None:
     p = sub.add_parser("terrains", help="list the terrain catalogue",
                        description="Print the terrain catalogue (physical parameters in SI units).")
@@ -504,41 +379,6 @@ def _add_train(sub: Any) -> None:
     _json_flag(p)
     _quiet_flag(p)
     p.set_defaults(func=_cmd_train)
-
-
-def _add_evaluate(sub: Any) -> None:
-    p = sub.add_parser("evaluate", help="run an evaluation protocol",
-                       description="Run an evaluation protocol; every protocol reruns with one "
-                                   "command and a seed. An option the protocol does not take is "
-                                   "refused, never ignored.")
-    p.add_argument("--protocol", required=True, choices=sorted(PROTOCOLS))
-    p.add_argument("--data", action="append", help="data folder the protocol reads (BorealTC; a "
-                                                   "folder of labelled logs for --protocol logs; "
-                                                   "dataset folders for --protocol model; repeatable)")
-    p.add_argument("--config", help="configuration of the --data folder of labelled logs "
-                                    "(default DIR/terrainest.json; --protocol logs)")
-    p.add_argument("--splits", type=int, default=None,
-                   help="random splits by run (protocol logs, default 10; borealtc)")
-    p.add_argument("--open-set", action="store_true",
-                   help="also leave every terrain out in turn and score it as new (protocol logs)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="processes over the splits (protocol logs; results do not depend on it)")
-    p.add_argument("--scheduler", default=None,
-                   help="Dask scheduler address (tcp://host:8786) or 'local' to run the splits on "
-                        "(protocol logs; needs terrainest[dask]; results do not depend on it)")
-    p.add_argument("--model", help="a model file from `terrainest train` (--protocol model)")
-    p.add_argument("--seed", type=int, default=None, help="random seed (default: the protocol's, 0)")
-    p.add_argument("--quick", action="store_true", help="a smaller, faster version")
-    p.add_argument("--train-seconds", type=float, default=None,
-                   help="training seconds per terrain (protocols filter, faults, seed-a)")
-    p.add_argument("--window", type=float, default=None, dest="window_s",
-                   help="window length in s (protocol seed-a, default 3)")
-    p.add_argument("--train-recordings", type=int, default=None,
-                   help="recordings the training seconds are split over, each its own draw of "
-                        "the terrain (protocols filter, default 6, and faults, default 1)")
-    p.add_argument("--out", help="also write the JSON result to this file")
-    _json_flag(p)
-    p.set_defaults(func=_cmd_evaluate)
 
 
 def _add_demo(sub: Any) -> None:

@@ -22,11 +22,6 @@ from terrainest._rng import as_generator
 __all__ = ["window_scores"]
 
 
-def _summary(values: list[float]) -> dict[str, Any]:
-    vals = np.asarray(values, dtype=float)
-    return {"mean": float(vals.mean()), "std": float(vals.std()), "per_split": vals.round(4).tolist()}
-
-
 def _score(make: Callable[[], Any], X: np.ndarray, y: np.ndarray, Xt: np.ndarray,
            yt: np.ndarray) -> dict[str, float]:
     """Fit a fresh model on (X, y); its accuracy and log loss on the windows of (Xt, yt) it can
@@ -74,7 +69,7 @@ def window_scores(data: Any, models: Mapping[str, Callable[[], Any]], *, config:
         ``sensor -> model -> {"accuracy", "log_loss", "fit_s"}``, each ``{"mean", "std",
         "per_split"}``; windows a model cannot score (NaN rows) are left out of its figures.
     """
-    from terrainest.evaluation.logs import _folder, split_runs
+    from terrainest.evaluation.logs import _folder, _summary, split_runs
     from terrainest.training import balanced, training_windows
 
     if not models:

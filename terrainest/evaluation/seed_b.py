@@ -358,8 +358,8 @@ def _simulate(rig: Any, terrains: Sequence[Any], duration: float, rng: np.random
 
 #: Fig. 11's wood strips on the floor (m). Seed B gives no geometry: 5 mm x 2 cm is a thin wood
 #: lath, and 2 m between strips (one every 10 s at 0.2 m/s) is the spacing at which seed B's
-#: classifier alone reads about its published 64% of windows as floor; at 0.5 m it reads 10-23%
-#: (docs/protocols.md, seed-b).
+#: classifier alone reads about its published share of windows as floor (the sweep:
+#: docs/protocols.md, seed-b).
 STRIPS = {"obstacle_spacing": 2.0, "obstacle_height": 0.005, "obstacle_width": 0.02}
 
 
