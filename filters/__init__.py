@@ -31,6 +31,7 @@ from terrainest.filters.hmm import (
     fixed_lag_smoother,
     hmm_filter,
     hmm_smoother,
+    map_index,
     p_stay,
     stationary_distribution,
     sticky_transition_matrix,
@@ -55,7 +56,7 @@ from terrainest.filters.change import (STATISTICS, ChangeDetector, CusumParams, 
 
 __all__ = [
     "HMMPosterior", "HMMSmoothed", "hmm_filter", "hmm_smoother", "fixed_lag_smoother", "p_stay",
-    "sticky_transition_matrix", "stationary_distribution", "check_transition_matrix",
+    "sticky_transition_matrix", "stationary_distribution", "check_transition_matrix", "map_index",
     "TerrainFilter", "NEW", "forward_step", "ForwardStep",
     "WindowMeasurement", "FusionParams", "FusionState", "WindowTerms", "fuse_terms", "fuse_step",
     "FusionFilter",

@@ -45,6 +45,7 @@ __all__ = [
     "p_stay",
     "sticky_transition_matrix",
     "stationary_distribution",
+    "map_index",
     "check_transition_matrix",
     "check_probabilities",
     "check_log_likelihoods",
@@ -335,6 +336,25 @@ def stationary_distribution(transition_matrix) -> np.ndarray:
     pi = np.linalg.lstsq(M, b, rcond=None)[0]
     pi = np.clip(pi, 0.0, None)
     return pi / pi.sum()
+
+
+def map_index(probs, new_state: int | None = None):
+    """The index of the estimated hypothesis under the belief `probs` (H,), or per row of
+    beliefs (n, H) (then an int array (n,)).
+
+    Without a new-terrain state, the most probable hypothesis. With one (index `new_state`),
+    "new" only when it is more probable than not, else the most probable known one: "new"
+    is not one alternative among the known terrains but their complement, so calling it says
+    the robot is on *none* of them, which needs ``p(new) > p(some known) = 1 - p(new)``. Under
+    a belief spread over the known terrains (a sensor that reads a new run of a known terrain
+    as any of them), the plain arg max picks "new" from as little as ``1 / H`` of the mass.
+    """
+    p = np.asarray(probs, dtype=float)
+    best = np.argmax(p, axis=-1)
+    if new_state is not None:
+        known = np.argmax(np.where(np.arange(p.shape[-1]) == new_state, -np.inf, p), axis=-1)
+        best = np.where((best == new_state) & ~(p[..., new_state] > 0.5), known, best)
+    return int(best) if p.ndim == 1 else best
 
 
 def _logsumexp(a: np.ndarray, axis: int) -> np.ndarray:

@@ -23,6 +23,7 @@ from terrainest.filters.hmm import (
     HMMPosterior,
     check_probabilities,
     forward_step,
+    map_index,
     check_transition_matrix,
     hmm_filter,
     stationary_distribution,
@@ -178,8 +179,10 @@ class TerrainFilter:
 
     @property
     def map(self) -> str:
-        """The most probable hypothesis."""
-        return self.hypotheses[int(np.argmax(self._p))]
+        """The estimated hypothesis (`terrainest.filters.map_index`: the most probable, and
+        "new" only when more probable than not)."""
+        return self.hypotheses[map_index(self._p, len(self.hypotheses) - 1 if self.new_terrain
+                                         else None)]
 
     # -- steps ------------------------------------------------------------------------------------
     def _predict(self) -> None:

@@ -8,8 +8,20 @@ from typing import Any, Sequence
 import numpy as np
 
 from terrainest.catalogue import PROPERTY_NAMES
+from terrainest.filters.hmm import map_index
 
-__all__ = ["BeliefTrace", "PROPERTY_NAMES", "trace_from_rows"]
+__all__ = ["BeliefTrace", "PROPERTY_NAMES", "trace_from_rows", "estimates"]
+
+
+def estimates(hypotheses: Sequence[str], log_scores: np.ndarray) -> np.ndarray:
+    """The estimated hypothesis (str) of every row of log scores (n, H) over `hypotheses`
+    (unnormalised log posteriors, such as a window's fused log-likelihoods): the belief's
+    `terrainest.filters.map_index`, as the filter's `BeliefTrace.map` is chosen."""
+    z = np.asarray(log_scores, dtype=float)
+    z = z - z.max(axis=1, keepdims=True)
+    p = np.exp(z) / np.exp(z).sum(axis=1, keepdims=True)
+    hyps = list(hypotheses)
+    return np.array(hyps)[map_index(p, hyps.index("new") if "new" in hyps else None)]
 
 
 @dataclass
@@ -25,8 +37,9 @@ class BeliefTrace:
     probs : ndarray, shape (n_windows, n_hypotheses)
         Filtered posterior after each window (0 for a class before it was created).
     map : ndarray of str, shape (n_windows,)
-        Most probable hypothesis per window; ``""`` (no information) where the belief is not
-        informed (see `informed`).
+        Estimated hypothesis per window (`terrainest.filters.map_index`: the most probable,
+        "new" only where it is more probable than not); ``""`` (no information) where the
+        belief is not informed (see `informed`).
     truth : ndarray of str, shape (n_windows,)
         Majority label of each window in the recordings ("" where unlabelled).
     sensor_probs : dict of str -> ndarray, shape (n_windows, n_hypotheses)

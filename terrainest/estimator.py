@@ -44,10 +44,8 @@ DEFAULT_LOOK_ALIKE: dict[str, float] = {"leg": 0.9}
 
 def default_sensors() -> dict[str, Any]:
     """Fresh unfitted default measurement models by sensor name: the leg's echo state network
-    with a one-hot readout and seed A's RLS forgetting 0.99 (on the estimator's 1.5 s windows
-    the whole-set readout of the class default generalised worse to new runs; docs/defaults.md),
-    the whisker's eigen-feature classifier on log eigenvalues (their spread within a terrain is
-    multiplicative)."""
+    (one-hot readout, seed A's RLS forgetting 0.99) and the whisker's eigen-feature classifier
+    on log eigenvalues (their spread within a terrain is multiplicative; docs/defaults.md)."""
     from terrainest.models.eigen import EigenFeatureClassifier
     from terrainest.models.esn import EchoStateClassifier
 
@@ -103,13 +101,10 @@ class TerrainEstimator(BaseEstimator):
         Per sensor, the probability that a never-seen terrain looks known to it; default
         `DEFAULT_LOOK_ALIKE` for the default sensors, 0.5 for others.
     sensor_health : bool
-        With two or more sensors, infer each sensor's health (healthy / faulty) with the
-        terrain: a faulty sensor's windows say nothing about the terrain, so a sensor that
-        alone reads what the others do not (an offset or a drift of its signal) loses its vote
-        (`terrainest.filters.fuse`, `fault_prior`); `BeliefTrace.health` reports it. Off by
-        default: without evidence of a fault of its own, a new terrain that only one sensor
-        tells apart is then often taken for that sensor's fault (docs/defaults.md,
-        `sensor_health`).
+        With two or more sensors, infer each sensor's health with the terrain: a faulty
+        sensor's windows say nothing about the terrain (`terrainest.filters.fuse`,
+        `fault_prior`; `BeliefTrace.health`). Off by default: a new terrain that only one
+        sensor tells apart is then often taken for its fault (docs/defaults.md).
     look_memory : float
         Probability that a never-seen terrain's held look is kept from window to window (needs
         ``look_mix=None``).

@@ -21,7 +21,7 @@ from terrainest.autolabel import AutoLabeler, Proposal
 from terrainest.catalogue import PROPERTY_NAMES
 from terrainest.filters.fuse import (FusionFilter, FusionParams, WindowMeasurement, fault_prior,
                                      fault_probabilities, stuck_llr)
-from terrainest.filters.hmm import sticky_transition_matrix
+from terrainest.filters.hmm import map_index, sticky_transition_matrix
 from terrainest.filters.properties import PropertyFilter
 from terrainest.frontend import BlockStream
 from terrainest.training import refit_front_ends, with_created
@@ -119,7 +119,7 @@ class Session:
         post = self.filter.update(measurements)
         terms = self.filter.state.terms
         hyps = self.hypotheses
-        map_ = hyps[int(np.argmax(post))]
+        map_ = hyps[map_index(post, len(hyps) - 1 if self.est.new_terrain else None)]
         self.evidence |= terms.total is not None
         prior = self.filter.prior
         informed = bool(self.evidence and 0.5 * np.abs(post - prior).sum() > INFORMED_TOLERANCE)
@@ -262,4 +262,3 @@ class Stream:
             for st in self.streams.values():
                 st.release(k + 1)
         return rows
-

@@ -61,3 +61,10 @@ def test_the_checker_counts_methods_and_nested_functions(tmp_path):
     found = dict(long_functions(path))
     assert set(found) == {"A.long", "outer", "outer.inner"}
     assert found["A.long"] == 81 and found["outer"] == 83
+
+
+def test_the_estimator_module_stays_under_400_lines():
+    """The estimator wires the parts (front ends, fusion, session, training) and holds none of
+    them: its module stays under 400 lines."""
+    n = len((ROOT / "terrainest" / "estimator.py").read_text().splitlines())
+    assert n < 400, f"terrainest/estimator.py has {n} lines"

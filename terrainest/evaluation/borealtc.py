@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from terrainest._rng import as_generator
+from terrainest.belief import estimates
 
 __all__ = ["run", "make_estimator"]
 
@@ -70,8 +71,7 @@ def _scores(est: Any, test: list, setups: dict[str, tuple[str, ...]]) -> dict[st
             filtered[name].append(trace.correct())
             fused_single = sum(np.nan_to_num(np.log(np.clip(trace.sensor_probs[s], 1e-12, 1)))
                                * weights[s] for s in sensors)
-            single[name].append(np.array(trace.hypotheses)[np.argmax(fused_single, axis=1)]
-                                == trace.truth)
+            single[name].append(estimates(trace.hypotheses, fused_single) == trace.truth)
     return {name: (float(np.concatenate(filtered[name]).mean()),
                    float(np.concatenate(single[name]).mean())) for name in setups}
 

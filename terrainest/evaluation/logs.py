@@ -33,6 +33,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from terrainest._rng import as_generator
+from terrainest.belief import estimates
 
 __all__ = ["run", "split_runs"]
 
@@ -133,11 +134,11 @@ def _score_estimator(est: Any, courses: list[Mapping[str, Any]]) -> dict[str, An
         new_calls.append(np.array([m not in classes and m != "" for m in mp]))
         created += len(trace.created)
         hyp = np.array(trace.hypotheses)
-        window_hits.append(hyp[np.argmax(_fused_window(est, trace, list(course)), axis=1)][lab] == truth)
+        window_hits.append(estimates(hyp, _fused_window(est, trace, list(course)))[lab] == truth)
         for s in course:
             sp = trace.sensor_probs[s][lab]
             ok = ~np.isnan(sp).any(axis=1)
-            sensor_window[s].append(hyp[np.argmax(np.where(ok[:, None], sp, 0), axis=1)][ok] == truth[ok])
+            sensor_window[s].append(estimates(hyp, np.log(np.clip(sp[ok], 1e-300, 1))) == truth[ok])
         P.append(_known_probs(trace.probs[lab], trace.hypotheses, classes))
         Y.append(np.array([classes.index(t) for t in truth]))
     run_s = time.perf_counter() - t0

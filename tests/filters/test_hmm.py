@@ -234,3 +234,18 @@ def test_stationary_distribution_of_sticky_matrices():
     assert pi[3] < pi[0] and pi[0] == pytest.approx(pi[1]) == pytest.approx(pi[2])
     with pytest.raises(ValueError):
         stationary_distribution(np.ones((2, 3)))
+
+
+def test_map_index_calls_new_only_when_more_probable_than_not():
+    from terrainest.filters import map_index
+    spread = np.array([0.12, 0.13, 0.11, 0.14, 0.5])  # known terrains split the rest
+    assert int(np.argmax(spread)) == 4 and map_index(spread, new_state=4) == 3
+    assert map_index(np.array([0.1, 0.1, 0.1, 0.1, 0.6]), new_state=4) == 4
+    assert map_index(np.array([0.5, 0.2, 0.3]), new_state=2) == 0
+    assert map_index(spread) == 4  # without a new state: the plain arg max
+    # the decision is the belief's arg max whenever "new" is not the arg max
+    rng = np.random.default_rng(0)
+    for p in rng.dirichlet(np.ones(5), 200):
+        best = int(np.argmax(p))
+        got = map_index(p, new_state=4)
+        assert got == best if best != 4 or p[4] > 0.5 else got == int(np.argmax(p[:4]))
