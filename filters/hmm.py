@@ -350,6 +350,12 @@ def map_index(probs, new_state: int | None = None):
     as any of them), the plain arg max picks "new" from as little as ``1 / H`` of the mass.
     """
     p = np.asarray(probs, dtype=float)
+    if p.ndim not in (1, 2) or p.shape[-1] == 0 or np.isnan(p).any():
+        raise ValueError(f"probs must be a belief (H,) or beliefs (n, H) without NaN, got shape "
+                         f"{p.shape}" + (" with NaN" if p.size and np.isnan(p).any() else ""))
+    if new_state is not None and not (isinstance(new_state, (int, np.integer))
+                                      and 0 <= new_state < p.shape[-1]):
+        raise ValueError(f"new_state must be an index in [0, {p.shape[-1]}), got {new_state!r}")
     best = np.argmax(p, axis=-1)
     if new_state is not None:
         known = np.argmax(np.where(np.arange(p.shape[-1]) == new_state, -np.inf, p), axis=-1)

@@ -249,3 +249,15 @@ def test_map_index_calls_new_only_when_more_probable_than_not():
         best = int(np.argmax(p))
         got = map_index(p, new_state=4)
         assert got == best if best != 4 or p[4] > 0.5 else got == int(np.argmax(p[:4]))
+
+
+@pytest.mark.parametrize("probs, new_state, msg", [
+    (np.array([0.5, np.nan, 0.5]), 2, "NaN"),
+    (np.zeros((2, 2, 2)), None, "shape"),
+    (np.array([0.2, 0.8]), 2, "new_state"),
+    (np.array([0.2, 0.8]), 1.0, "new_state"),
+])
+def test_map_index_refuses_bad_input(probs, new_state, msg):
+    from terrainest.filters import map_index
+    with pytest.raises(ValueError, match=msg):
+        map_index(probs, new_state)
