@@ -60,8 +60,11 @@ def _running_median(x: np.ndarray, size: int) -> np.ndarray:
     and linearly interpolated in between (the baseline and scale vary over seconds, so this
     loses nothing and is ~20x faster).
 
-    Validated against `scipy.ndimage.median_filter` (``mode="nearest"``): equal at the
-    evaluation points, within the local variation between them (tests)."""
+    `x` must hold no NaN (lost samples held first). Validated against
+    `scipy.ndimage.median_filter` (``mode="nearest"``): equal at the evaluation points, within
+    the local variation between them (tests)."""
+    if size < 1 or size % 2 == 0:
+        raise ValueError(f"the running median needs an odd size, got {size!r}")
     lead = x.shape[:-2]
     x3 = x.reshape((-1,) + x.shape[-2:])
     m, n, c = x3.shape
@@ -75,7 +78,9 @@ def _running_median(x: np.ndarray, size: int) -> np.ndarray:
     at = np.empty((m, centres.size, c))
     chunk = max(1, _MEDIAN_BLOCK_BYTES // max(1, 8 * centres.size * c * size))
     for i in range(0, m, chunk):
-        at[i:i + chunk] = np.median(windows[i:i + chunk, centres], axis=-1)
+        # the middle order statistic (the size is odd): a partition, not np.median's sort-free
+        # but checking and averaging path, which costs several times more here
+        at[i:i + chunk] = np.partition(windows[i:i + chunk, centres], half, axis=-1)[..., half]
     if centres.size == n:
         return at.reshape(lead + (n, c))
     # linear interpolation between the centres, as np.interp
