@@ -146,3 +146,9 @@ def test_flags_of_blocks_shorter_than_the_hold_extend_to_the_block_edges():
         for d in range(-det.hold_before, det.hold_after + 1):
             ref[np.clip(hits + d, 0, n - 1)] = True
         np.testing.assert_array_equal(det.flags(y), ref)
+
+
+def test_running_median_needs_an_odd_size():
+    from terrainest.filters.excursion import _running_median
+    with pytest.raises(ValueError, match="odd"):
+        _running_median(np.zeros((50, 2)), 20)
