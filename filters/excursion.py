@@ -37,9 +37,17 @@ __all__ = ["ExcursionDetector"]
 _MAD_TO_SD = 1.4826
 
 
-def _hold_last(y: np.ndarray) -> np.ndarray:
+def _hold_last(y: np.ndarray, before: np.ndarray | None = None) -> np.ndarray:
     """Lost samples (NaN) replaced by the last valid one per channel (the first valid before
-    any; 0 for a channel without one), along the time axis -2 of `y` (..., n, c)."""
+    any; 0 for a channel without one), along the time axis -2 of `y` (..., n, c).
+
+    `before` (..., c): the last valid sample of each channel before `y` began (NaN where
+    none), which then holds over `y`'s first lost samples, as in one pass over the whole
+    stream."""
+    if before is not None:
+        b = np.asarray(before, dtype=float)[..., None, :]
+        return _hold_last(np.concatenate([np.broadcast_to(b, y.shape[:-2] + b.shape[-2:]), y],
+                                         axis=-2))[..., 1:, :]
     ok = np.isfinite(y)
     if ok.all():
         return y.copy()
@@ -125,7 +133,8 @@ def _used_centres(centres: np.ndarray, n: int, span: tuple[int, int] | None) -> 
     if not 0 <= lo < hi <= n:
         raise ValueError(f"span must satisfy 0 <= lo < hi <= {n}, got {span!r}")
     first = int(np.searchsorted(centres, lo, side="right")) - 1
-    last = int(np.searchsorted(centres, hi - 1, side="left"))
+    # the interpolation of a sample on an evaluation point still reads the next one (times 0)
+    last = int(np.searchsorted(centres, hi - 1, side="right"))
     return slice(max(first, 0), min(last, centres.size - 1) + 1)
 
 
@@ -182,6 +191,23 @@ class ExcursionDetector:
         need = int(self.hold_after) + 2 * (size // 2 + stride)
         return -(-need // stride) * stride
 
+    @property
+    def look_ahead(self) -> int:
+        """Samples after a span of time steps that the span's flags look at: the hold before a
+        bump, then the two centred running medians, each reaching half a baseline and one
+        evaluation stride further on (225 samples with the defaults). A block that ends that
+        far after the span, or at the end of the stream, gives the span the flags of one pass
+        over the whole stream."""
+        size = int(self.baseline_length) | 1
+        return int(self.hold_before) + 2 * (size // 2 + max(1, size // 20))
+
+    @property
+    def stride(self) -> int:
+        """Samples between the running medians' evaluation points (``baseline_length // 20``);
+        a block that begins on a multiple of it from the stream's start evaluates them where
+        one pass over the whole stream does."""
+        return max(1, (int(self.baseline_length) | 1) // 20)
+
     def _check_params(self) -> None:
         for name, lo in (("baseline_length", 3), ("hold_before", 0), ("hold_after", 0)):
             v = getattr(self, name)
@@ -195,12 +221,13 @@ class ExcursionDetector:
                 raise ValueError(f"{name} must be a positive number, got {v!r}")
 
     def _raw(self, y: np.ndarray, floor: np.ndarray | None,
-             span: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Excursion from the baseline and running scale, both (..., n, c); lost samples held.
-        With `span` ``(lo, hi)`` both are exact on samples ``lo..hi-1`` and NaN where not
-        computed."""
+             span: tuple[int, int] | None = None,
+             before: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Excursion from the baseline and running scale, both (..., n, c); lost samples held
+        (from `before`, see `_hold_last`). With `span` ``(lo, hi)`` both are exact on samples
+        ``lo..hi-1`` and NaN where not computed."""
         size = int(self.baseline_length) | 1
-        held = _hold_last(y)
+        held = _hold_last(y, before)
         dev_span = None
         if span is not None:  # the deviations the scale's medians over `span` look at
             n = y.shape[-2]
@@ -278,7 +305,8 @@ class ExcursionDetector:
             raise ValueError("this ExcursionDetector is not fitted; call fit(signals) first")
         return self.flags_batch(self._check_signal(signals, self.n_channels_)[None])[0]
 
-    def flags_batch(self, blocks, span: tuple[int, int] | None = None) -> np.ndarray:
+    def flags_batch(self, blocks, span: tuple[int, int] | None = None,
+                    before: np.ndarray | None = None) -> np.ndarray:
         """`flags` of many streams of equal length at once, shape (m, n) bool.
 
         Parameters
@@ -288,6 +316,12 @@ class ExcursionDetector:
             ``(lo, hi)``: only time steps ``lo..hi-1`` are wanted (a window inside its block);
             they are the same to the bit as without `span`, the others are False. The
             running medians are then evaluated only where those time steps need them.
+        before : array_like, shape (m, n_channels), optional
+            Each block's stream before it: the last valid sample of every channel (NaN where
+            none), held over the block's first lost samples. With it, a block cut from a
+            stream `lead_in` samples or more before the span, on a multiple of `stride` from
+            the stream's start, and `look_ahead` samples or more after it (or at the stream's
+            end), gives the span the flags of `flags` over the whole stream, to the bit.
         """
         if not hasattr(self, "upper_gate_"):
             raise ValueError("this ExcursionDetector is not fitted; call fit(signals) first")
@@ -304,7 +338,12 @@ class ExcursionDetector:
             if not 0 <= lo < hi <= n:
                 raise ValueError(f"span must satisfy 0 <= lo < hi <= {n}, got {span!r}")
             hits_span = (max(0, lo - int(self.hold_after)), min(n, hi + int(self.hold_before)))
-        dev, sc = self._raw(y, self.scale_floor_, hits_span)
+        if before is not None:
+            before = np.asarray(before, dtype=float)
+            if before.shape != (y.shape[0], self.n_channels_):
+                raise ValueError(f"before must have shape ({y.shape[0]}, {self.n_channels_}), "
+                                 f"got {before.shape}")
+        dev, sc = self._raw(y, self.scale_floor_, hits_span, before)
         with np.errstate(invalid="ignore"):
             e = np.where(np.isfinite(y), dev / sc, np.nan)
             hit = ((e > self.upper_gate_) | (-e > self.lower_gate_)).any(axis=2)

@@ -1,7 +1,7 @@
 """A fitted `TerrainEstimator`'s pass over a recorded course (the batch form of `step`).
 
-`filter_course` follows each recording with its front end's disturbance observers (one pass),
-cuts the recordings into the front ends' blocks, measures every window and advances a fresh
+`filter_course` follows each recording with its front end's disturbance observers and exciser
+(one pass each), cuts the recordings into the front ends' windows, measures every window and advances a fresh
 `terrainest.session.Session` window by window. The measurements of a sensor
 depend only on its recording, the window grid and the fitted front end, so several passes over
 subsets of one course's sensors (`TerrainEstimator.run_subsets`) share them through `cache`.
@@ -15,7 +15,7 @@ import numpy as np
 
 from terrainest.alignment import window_grid, windows_at
 from terrainest.belief import BeliefTrace, trace_from_rows
-from terrainest.frontend import recording_blocks, window_flags, window_starts
+from terrainest.frontend import recording_windows, window_flags, window_rows, window_starts
 from terrainest.recording import Recording
 from terrainest.session import Session
 
@@ -60,15 +60,17 @@ def filter_course(est: Any, recordings: Mapping[str, Recording],
         _, y = windows_at(rec, starts, est.window)
         truth = y if truth is None else np.where(truth == "", y, truth)
 
-    observed: dict[str, Any] = {}  # the observers follow each recording once
+    observed: dict[str, Any] = {}  # the observers and the exciser pass over each recording once
 
     def measure(s: str, k: int) -> Any:
         fe, rec = session.front_ends[s], recordings[s]
         if s not in observed:
-            observed[s] = fe.recording_flags(rec)
-        blocks = recording_blocks(rec, starts[k:], fe.length, fe.lead, fe.ahead)
-        flags = window_flags(observed[s], window_starts(rec, starts[k:]), fe.length)
-        return fe.measure(blocks, t_end[k:], flags)
+            observed[s] = (fe.recording_flags(rec), fe.recording_excised(rec.signals))
+        first = window_starts(rec, starts[k:])
+        windows = recording_windows(rec, starts[k:], fe.length)
+        flags = window_flags(observed[s][0], first, fe.length)
+        excised = window_rows(observed[s][1], first, fe.length, False)
+        return fe.measure(windows, t_end[k:], flags, excised)
 
     def first_measurement(s: str) -> Any:
         key = (s, id(recordings[s]), starts.tobytes())

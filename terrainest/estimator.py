@@ -2,11 +2,11 @@
 
 Wiring over three parts: per sensor a front end (`terrainest.frontend`: disturbance observers
 that follow the sensor's stream, bumps cut out, observer reliability, the measurement model's
-log-likelihood per hypothesis, from a window's block of samples to a
+log-likelihood per hypothesis, from a window's samples to a
 `terrainest.filters.WindowMeasurement`); the fusion of every sensor's window in one filter step
 (`terrainest.filters.fuse_step`); and the run-time state of one pass (`terrainest.session`:
 belief, properties, seed B's auto-labelling). `fit` learns the front ends and the fusion weights
-(`terrainest.training`). `run` is the batch form of `step` (the same flags and blocks, measured
+(`terrainest.training`). `run` is the batch form of `step` (the same flags and windows, measured
 by the same code). Neither changes the fitted estimator: classes created on the way come back in
 `BeliefTrace.created` and join only through `adopt`.
 """
@@ -319,8 +319,8 @@ class TerrainEstimator(BaseEstimator):
         """Stream samples at the sensor rate; returns one result per window completed.
 
         A window is complete when its samples and the front end's `ahead` samples after it
-        have arrived (half the exciser's baseline: 1 s at 100 Hz with the defaults, 0 without
-        an exciser); `finish` measures the windows still waiting at the end of the stream.
+        have arrived (what the exciser's centred medians look at after it: 2.25 s at 100 Hz
+        with the defaults, 0 without an exciser); `finish` measures the windows still waiting at the end of the stream.
 
         Parameters
         ----------

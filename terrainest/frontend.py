@@ -3,14 +3,16 @@
 The disturbance observers follow the sensor's stream from its first sample, their filters'
 state carried from window to window (`terrainest.filters.observer_stream.ObserverStream`:
 causal, so a recording judged at once and the same samples pushed as they arrive give the
-same flags). The exciser, whose baseline is centred, judges each window from a *block*: the
-window's own samples with a lead-in before them and a look-ahead after them. Blocks and flags
-are all the front end sees, in `TerrainEstimator.run` (every window of a recording at once)
-and in `TerrainEstimator.step` (each window as the stream completes it) alike, so the two give
-the same measurements. Per window:
+same flags). The exciser, whose baseline is centred, makes one pass over a whole recording in
+`TerrainEstimator.run` (as over the training recordings); in `TerrainEstimator.step` it judges
+each window from a *segment* of the stream that begins at least its lead-in before the window
+(on a multiple of its evaluation stride from the stream's start) and ends its look-ahead
+after it, with the stream's last valid samples before the segment carried in
+(`terrainest.filters.ExcursionDetector.flags_batch`), which gives the window the flags of the
+pass over the whole stream, to the bit. So the two give the same measurements. Per window:
 
 1. bumps are cut out (marked lost), as they were in the training windows: those the exciser
-   (`terrainest.filters.ExcursionDetector`) finds in the block and those the pooled
+   (`terrainest.filters.ExcursionDetector`) finds and those the pooled
    `terrainest.filters.DisturbanceObserver` flags;
 2. the observers give the window's reliability under every hypothesis (each known terrain's
    observer, the pooled one under "new" and created classes; `terrainest.reliability`);
@@ -31,9 +33,9 @@ from terrainest.filters.fuse import WindowMeasurement
 from terrainest.filters.looks import look_prior
 from terrainest.filters.observer_stream import ObserverStream, ObserverStreams
 from terrainest.recording import Recording
-from terrainest.reliability import first_recorded, observer_keys, window_reliability
+from terrainest.reliability import observer_keys, window_reliability
 
-__all__ = ["SensorFrontEnd", "recording_blocks", "window_starts", "window_flags",
+__all__ = ["SensorFrontEnd", "recording_windows", "window_starts", "window_flags", "window_rows",
            "BlockStream", "FlagStream", "bump_mask"]
 
 #: What a field of `DisturbanceFlags` holds where nothing was recorded.
@@ -42,20 +44,19 @@ _UNRECORDED = (False, True, False, np.nan, np.nan)
 _HEAVY = ("nis", "disturbance")
 
 
-def recording_blocks(rec: Recording, starts: np.ndarray, length: int, lead: int,
-                     ahead: int = 0) -> np.ndarray:
-    """The blocks of `rec` for windows beginning at times `starts` (s).
+def recording_windows(rec: Recording, starts: np.ndarray, length: int) -> np.ndarray:
+    """The windows of `rec` beginning at times `starts` (s), each from the first sample at or
+    after its start (`window_starts`).
 
     Returns
     -------
-    ndarray, shape (n_windows, n_channels, lead + length + ahead)
-        From `lead` samples before the first sample at or after each start to `ahead` samples
-        after the window; samples before the recording or past its end are NaN.
+    ndarray, shape (n_windows, n_channels, length)
+        Samples past the recording's end are NaN.
     """
     first = window_starts(rec, starts)
-    idx = first[:, None] + np.arange(-lead, length + ahead)[None, :]
-    inside = (idx >= 0) & (idx < rec.n_samples)
-    X = rec.signals[np.clip(idx, 0, rec.n_samples - 1)].transpose(0, 2, 1).copy()
+    idx = first[:, None] + np.arange(length)[None, :]
+    inside = idx < rec.n_samples
+    X = rec.signals[np.minimum(idx, rec.n_samples - 1)].transpose(0, 2, 1).copy()
     X[np.broadcast_to(~inside[:, None, :], X.shape)] = np.nan
     return X
 
@@ -63,6 +64,18 @@ def recording_blocks(rec: Recording, starts: np.ndarray, length: int, lead: int,
 def window_starts(rec: Recording, starts: np.ndarray) -> np.ndarray:
     """Index of the first sample at or after each window start `starts` (s) of `rec`, (n,)."""
     return np.searchsorted(rec.t, starts - 1e-9 / rec.sample_rate, side="left")
+
+
+def window_rows(field: np.ndarray, first: np.ndarray, length: int, fill: Any) -> np.ndarray:
+    """The windows of a stream's per-sample `field` (N, ...): shape (n, length, ...), window
+    ``i`` from sample ``first[i]`` (it may lie outside the stream, whose samples there are
+    `fill`); slices of a sliding view, whole rows at a time."""
+    first = np.asarray(first, dtype=np.int64)
+    N = field.shape[0]
+    pad = int(max(length, -first.min(initial=0), first.max(initial=0) + length - N, 0))
+    edge = np.full((pad,) + field.shape[1:], fill, dtype=field.dtype)
+    view = sliding_window_view(np.concatenate([edge, field, edge]), length, axis=0)
+    return np.moveaxis(view[first + pad], -1, 1)
 
 
 def window_flags(flags: Mapping[str, DisturbanceFlags], first: np.ndarray,
@@ -85,23 +98,10 @@ def window_flags(flags: Mapping[str, DisturbanceFlags], first: np.ndarray,
     dict of str -> DisturbanceFlags
         Fields of shape (n, length, c); samples outside the stream are lost and unflagged.
     """
-    first = np.asarray(first, dtype=np.int64)
-    out = {}
-    for key, fl in flags.items():
-        N = fl.lost.shape[0]  # the NIS and disturbance may be left out (None)
-        # pad the stream with unrecorded samples so that every window lies inside, then take
-        # each window as a slice of a sliding view (whole rows, not sample by sample)
-        pad = int(max(length, -first.min(initial=0), first.max(initial=0) + length - N, 0))
-        fields = []
-        for name, field, fill in zip(fl._fields, fl, _UNRECORDED):
-            if field is None or (light and name in _HEAVY):
-                fields.append(None)
-                continue
-            edge = np.full((pad,) + field.shape[1:], fill, dtype=field.dtype)
-            view = sliding_window_view(np.concatenate([edge, field, edge]), length, axis=0)
-            fields.append(np.moveaxis(view[first + pad], -1, 1))  # (n, length, c)
-        out[key] = DisturbanceFlags(*fields)
-    return out
+    return {key: DisturbanceFlags(*(None if field is None or (light and name in _HEAVY)
+                                    else window_rows(field, first, length, fill)
+                                    for name, field, fill in zip(fl._fields, fl, _UNRECORDED)))
+            for key, fl in flags.items()}
 
 
 def _pooled_flags(pooled: Any, signals: np.ndarray) -> DisturbanceFlags:
@@ -174,18 +174,20 @@ class SensorFrontEnd:
 
     @property
     def lead(self) -> int:
-        """Samples of lead-in before a window in its block: what the exciser's flags of the
-        window look back at (`ExcursionDetector.lead_in`: 250 samples with its defaults), so
-        that they do not depend on where the block begins; 0 without an exciser (the
-        observers follow the stream itself)."""
-        return 0 if self.exciser is None else int(self.exciser.lead_in)
+        """Samples before a window that streaming keeps for it: what the exciser's flags of
+        the window look back at (`ExcursionDetector.lead_in`, 250 samples with its defaults)
+        and one evaluation stride of room to begin the segment on the stride's grid; 0 without
+        an exciser (the observers follow the stream itself)."""
+        return 0 if self.exciser is None else int(self.exciser.lead_in + self.exciser.stride)
 
     @property
     def ahead(self) -> int:
-        """Samples after a window that it waits for: half the exciser's centred baseline, so a
-        window is cut as its training windows were (the exciser ran over whole training
-        recordings); 0 without an exciser (the observers are causal)."""
-        return 0 if self.exciser is None else int(self.exciser.baseline_length) // 2
+        """Samples after a window that streaming waits for: what the exciser's flags of the
+        window look at after it (`ExcursionDetector.look_ahead`, 225 samples, 2.25 s at 100 Hz,
+        with its defaults), so that the window is cut as one pass over the whole recording cuts
+        it (as the training recordings were cut); 0 without an exciser (the observers are
+        causal)."""
+        return 0 if self.exciser is None else int(self.exciser.look_ahead)
 
     @property
     def hypotheses(self) -> tuple[str, ...]:
@@ -228,26 +230,46 @@ class SensorFrontEnd:
         """The observers' flags over a whole recording, fields of shape (n_samples, c)."""
         return self.observer_streams().push(rec.signals)
 
-    def _cuts(self, sigs: np.ndarray, first: np.ndarray,
-              flags: Mapping[str, DisturbanceFlags]) -> np.ndarray:
-        """Cut masks (n, length) of the windows of blocks `sigs` (n, T, c), from each block's
-        first recorded time step `first` (before it the recording had not begun): the
-        exciser's flags and the pooled observer's bumps (`flags`)."""
-        n = sigs.shape[0]
-        a, b = self.lead, self.lead + self.length
-        cuts = np.zeros((n, self.length), dtype=bool)
+    def recording_excised(self, signals: np.ndarray) -> np.ndarray:
+        """The exciser's flags over a whole stream `signals` (n, c), shape (n,) bool (none
+        without an exciser): one pass, as over the training recordings."""
         if self.exciser is None:
-            return cuts
-        whole = np.flatnonzero(first == 0)
-        if whole.size:  # only the window's own time steps are used
-            cuts[whole] = self.exciser.flags_batch(sigs[whole], span=(a, b))[:, a:b]
-        for i in np.flatnonzero((first > 0) & (first < b)):
-            block = np.zeros(sigs.shape[1], dtype=bool)
-            block[first[i]:] = self.exciser.flags(sigs[i, first[i]:])
-            cuts[i] = block[a:b]
-        if "" in flags:
-            cuts |= flags[""].bump.any(axis=2)
-        return cuts
+            return np.zeros(signals.shape[0], dtype=bool)
+        return self.exciser.flags(signals)
+
+    def stream_window(self, segment: np.ndarray, offset: int,
+                      before: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A window's samples and the exciser's flags over them, from a segment of the stream.
+
+        Parameters
+        ----------
+        segment : ndarray, shape (T, n_channels)
+            Received samples from a multiple of the exciser's stride (from the stream's
+            start) at least its lead-in before the window to its look-ahead after the window,
+            or to the last sample received when the stream has ended (`BlockStream.segment`).
+        offset : int
+            Index of the window's first sample in `segment`.
+        before : ndarray, shape (n_channels,)
+            The stream's last valid sample of every channel before the segment (NaN where
+            none).
+
+        Returns
+        -------
+        window : ndarray, shape (n_channels, length)
+            NaN past the last sample received.
+        excised : ndarray, shape (length,) bool
+            As `recording_excised` over the whole stream gives them there.
+        """
+        a, b = offset, offset + self.length
+        window = np.full((segment.shape[1], self.length), np.nan)
+        got = segment[a:b]
+        window[:, :got.shape[0]] = got.T
+        excised = np.zeros(self.length, dtype=bool)
+        if self.exciser is not None and got.shape[0]:
+            hi = a + got.shape[0]
+            flags = self.exciser.flags_batch(segment[None], span=(a, hi), before=before[None])
+            excised[:got.shape[0]] = flags[0, a:hi]
+        return window, excised
 
     def _reliability(self, flags: Mapping[str, DisturbanceFlags], cuts: np.ndarray) -> np.ndarray:
         """Reliability (n, H) of the windows under every hypothesis' observer
@@ -258,20 +280,23 @@ class SensorFrontEnd:
         return np.stack([cols[k] for k in keys], axis=1)
 
     # -- measuring ------------------------------------------------------------------------------
-    def measure(self, blocks: np.ndarray, t: np.ndarray,
-                flags: Mapping[str, DisturbanceFlags] | None = None
-                ) -> tuple[list[WindowMeasurement], np.ndarray]:
-        """Measure windows given as blocks.
+    def measure(self, windows: np.ndarray, t: np.ndarray,
+                flags: Mapping[str, DisturbanceFlags] | None = None,
+                excised: np.ndarray | None = None) -> tuple[list[WindowMeasurement], np.ndarray]:
+        """Measure windows.
 
         Parameters
         ----------
-        blocks : ndarray, shape (n, n_channels, lead + length + ahead)
-            Raw samples (NaN = lost or before the recording), uncut.
+        windows : ndarray, shape (n, n_channels, length)
+            Raw samples (NaN = lost or outside the recording), uncut.
         t : ndarray, shape (n,)
             End time of each window (s).
         flags : mapping of str -> DisturbanceFlags
             The `observer_streams`' flags over each window's own samples, fields of shape
             (n, length, n_channels) (`window_flags`); needed when the front end has observers.
+        excised : ndarray of bool, shape (n, length)
+            The exciser's flags over each window's samples (`recording_excised`,
+            `stream_window`); needed when the front end has an exciser.
 
         Returns
         -------
@@ -279,16 +304,24 @@ class SensorFrontEnd:
         windows : ndarray, shape (n, n_channels, length)
             The windows as measured (bumps cut out, NaN).
         """
-        n = blocks.shape[0]
+        n = windows.shape[0]
         flags = dict(flags or {})
         missing = [k for k in self.flag_keys() if k not in flags]
         if missing:
             raise ValueError(f"measure needs the observers' flags of the windows for {missing}; "
                              "follow the stream with observer_streams() (window_flags)")
-        sigs = blocks.transpose(0, 2, 1)
-        cuts = self._cuts(sigs, first_recorded(sigs), flags)
-        a, b = self.lead, self.lead + self.length  # the samples after the window served the cuts only
-        panels = np.where(cuts[:, None, :], np.nan, blocks[:, :, a:b])
+        if windows.ndim != 3 or windows.shape[2] != self.length:
+            raise ValueError(f"windows must have shape (n, n_channels, {self.length}), got "
+                             f"{windows.shape}")
+        cuts = np.zeros((n, self.length), dtype=bool)
+        if self.exciser is not None:
+            if excised is None:
+                raise ValueError("measure needs the exciser's flags of the windows (excised); "
+                                 "see recording_excised and stream_window")
+            cuts |= np.asarray(excised, dtype=bool)
+        if "" in flags and self.exciser is not None:
+            cuts |= flags[""].bump.any(axis=2)
+        panels = np.where(cuts[:, None, :], np.nan, windows)
         observed = self._reliability(flags, cuts) if self.observers else None
         ll, valid = self._loglik(panels)
         novelty = np.full(n, np.nan)
@@ -330,11 +363,11 @@ class SensorFrontEnd:
 
 
 class BlockStream:
-    """Samples of one sensor as they arrive, cut into the blocks `SensorFrontEnd.measure` takes.
+    """Samples of one sensor as they arrive, kept for the windows still to measure.
 
-    Window ``k`` starts at sample ``ceil(k hop fs)`` of the stream; its block holds the `lead`
-    samples before it (NaN before the stream began), its `length` samples and the `ahead`
-    samples after it, so it is ready `ahead` samples after its end.
+    Window ``k`` starts at sample ``ceil(k hop fs)`` of the stream; it is ready `ahead` samples
+    after its end. The `lead` samples before the earliest window still to measure are kept, and
+    the last valid sample of every channel before them.
     """
 
     def __init__(self, *, n_channels: int, sample_rate: float, hop: float, length: int,
@@ -342,6 +375,7 @@ class BlockStream:
         self.sample_rate, self.hop, self.length, self.lead = float(sample_rate), float(hop), length, lead
         self.ahead = int(ahead)
         self._history = np.full((lead, n_channels), np.nan)
+        self._last = np.full(n_channels, np.nan)  # before the history
         self._stream = np.zeros((0, n_channels))
         self._dropped = 0
 
@@ -359,22 +393,49 @@ class BlockStream:
         """Window `k`'s own samples have arrived (its `ahead` samples may not have)."""
         return self._stream.shape[0] >= self.start(k) - self._dropped + self.length
 
-    def block(self, k: int) -> np.ndarray:
-        """Window `k`'s block, shape (n_channels, lead + length + ahead); at the end of the
-        stream the `ahead` samples not received are NaN (as past the end of a recording)."""
-        stop = self.start(k) - self._dropped + self.length + self.ahead
-        missing = max(0, stop - self._stream.shape[0])
-        joined = np.concatenate([self._history, self._stream[:stop],
-                                 np.full((missing, self._stream.shape[1]), np.nan)])
-        return joined[joined.shape[0] - self.lead - self.length - self.ahead:].T
+    def segment(self, k: int, lead_in: int, stride: int) -> tuple[np.ndarray, int, np.ndarray]:
+        """The stream around window `k` for `SensorFrontEnd.stream_window`.
+
+        Returns
+        -------
+        segment : ndarray, shape (T, n_channels)
+            From the last multiple of `stride` (counted from the stream's first sample) at
+            least `lead_in` (<= `lead` - `stride` + 1) samples before the window, but not
+            before the stream, to `ahead` samples after the window or the last sample
+            received.
+        offset : int
+            Index of the window's first sample in `segment`.
+        before : ndarray, shape (n_channels,)
+            The last valid sample of every channel before the segment (NaN where none).
+        """
+        first = self.start(k)
+        b0 = max(0, ((first - lead_in) // stride) * stride)
+        base = self._dropped - self.lead  # the stream index of the history's first row
+        if b0 < base:
+            raise ValueError(f"window {k}'s segment begins before the samples kept; the stream "
+                             f"keeps {self.lead}, and needs {lead_in} + {stride} - 1")
+        joined = np.concatenate([self._history, self._stream])
+        stop = min(self._dropped + self._stream.shape[0], first + self.length + self.ahead)
+        return joined[b0 - base:stop - base], first - b0, _last_valid(joined[:b0 - base], self._last)
 
     def release(self, k_next: int) -> None:
         """Forget what no window from `k_next` on needs (keeping its lead-in)."""
         drop = self.start(k_next) - self._dropped
         joined = np.concatenate([self._history, self._stream[:drop]])
+        self._last = _last_valid(joined[:joined.shape[0] - self.lead], self._last)
         self._history = joined[joined.shape[0] - self.lead:]
         self._stream = self._stream[drop:]
         self._dropped += drop
+
+
+def _last_valid(rows: np.ndarray, before: np.ndarray) -> np.ndarray:
+    """The last finite value of every column of `rows` (T, c), `before` where a column has
+    none."""
+    ok = np.isfinite(rows)
+    if not ok.any():
+        return before.copy()
+    idx = rows.shape[0] - 1 - np.argmax(ok[::-1], axis=0)
+    return np.where(ok.any(axis=0), rows[idx, np.arange(rows.shape[1])], before)
 
 
 class FlagStream:

@@ -226,8 +226,8 @@ class Stream:
 
     Each sensor's samples go to a `terrainest.frontend.BlockStream` and to its observers
     (`terrainest.frontend.FlagStream`); window ``k`` (ending at ``k hop + window`` s) is
-    measured once every sensor's block for it is ready, exactly as `TerrainEstimator.run`
-    measures it from whole recordings.
+    measured once every sensor's segment for it is ready (its exciser's look-ahead after it),
+    exactly as `TerrainEstimator.run` measures it from whole recordings.
     """
 
     def __init__(self, estimator: Any) -> None:
@@ -239,6 +239,10 @@ class Stream:
                                        length=fes[s].length, lead=fes[s].lead, ahead=fes[s].ahead)
                         for s in estimator.sensor_names_}
         self.flags = {s: FlagStream(fes[s], len(estimator.channels_[s]))
+                      for s in estimator.sensor_names_}
+        # where each sensor's exciser segments begin: (lead-in, stride)
+        self._grid = {s: (0, 1) if fes[s].exciser is None else
+                      (int(fes[s].exciser.lead_in), int(fes[s].exciser.stride))
                       for s in estimator.sensor_names_}
         self.k = 0
 
@@ -259,9 +263,12 @@ class Stream:
         while self.streams and all(available(st, self.k) for st in self.streams.values()):
             k, t = self.k, self.k * self.hop + self.window
             fes = self.session.front_ends
-            measured = {s: fes[s].measure(st.block(k)[None], np.array([t]),
-                                          self.flags[s].window(st.start(k), fes[s].length))
-                        for s, st in self.streams.items()}
+            measured = {}
+            for s, st in self.streams.items():
+                window, excised = fes[s].stream_window(*st.segment(k, *self._grid[s]))
+                measured[s] = fes[s].measure(window[None], np.array([t]),
+                                             self.flags[s].window(st.start(k), fes[s].length),
+                                             excised[None])
             rows.append(self.session.advance_window({s: m[0][0] for s, m in measured.items()},
                                                     {s: m[1][0] for s, m in measured.items()}, k, t))
             self.k = k + 1

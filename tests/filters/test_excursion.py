@@ -196,3 +196,48 @@ def test_a_span_s_flags_look_back_no_further_than_lead_in():
             if want is None:
                 want = got
             np.testing.assert_array_equal(got, want)
+
+
+def _aligned_block_flags(det, x, lo, hi):
+    """The flags of samples ``lo..hi-1`` of stream `x` (n, c) from a block cut as the front
+    end cuts it in streaming: from a multiple of `stride` at least `lead_in` before `lo` to
+    `look_ahead` after `hi` (or the stream's end), the last valid samples before it carried."""
+    s = det.stride
+    b0 = max(0, ((lo - det.lead_in) // s) * s)
+    b1 = min(x.shape[0], hi + det.look_ahead)
+    before = np.full(x.shape[1], np.nan)
+    for j in range(x.shape[1]):
+        ok = np.flatnonzero(np.isfinite(x[:b0, j]))
+        if ok.size:
+            before[j] = x[ok[-1], j]
+    got = det.flags_batch(x[b0:b1][None], span=(lo - b0, hi - b0), before=before[None])
+    return got[0, lo - b0:hi - b0]
+
+
+def test_an_aligned_block_gives_a_span_the_flags_of_one_pass_over_the_stream():
+    """A block from a multiple of `stride` at least `lead_in` samples before a span to
+    `look_ahead` samples after it, with the stream's last valid samples before it, gives the
+    span the flags of `flags` over the whole stream, to the bit: at the stream's ends, inside
+    long dropouts and held runs, and at other baseline lengths (so streaming equals one pass)."""
+    rng = np.random.default_rng(5)
+    for baseline, hold in ((201, (5, 25)), (61, (0, 3)), (9, (2, 0))):
+        det = ExcursionDetector(baseline_length=baseline, hold_before=hold[0],
+                                hold_after=hold[1]).fit([rng.standard_normal((3000, 2))])
+        for trial in range(25):
+            n = int(rng.integers(40, 3000))
+            x = rng.standard_normal((n, 2)) * rng.uniform(0.5, 2.0)
+            x[rng.integers(0, n, 10), rng.integers(0, 2)] += 25.0
+            if trial % 2 == 0:  # a long dropout of one channel, a short one of both
+                a = int(rng.integers(0, n))
+                x[a:a + int(rng.integers(1, 900)), 1] = np.nan
+                b = int(rng.integers(0, n))
+                x[b:b + 30] = np.nan
+            if trial % 5 == 0:
+                x[:int(rng.integers(1, n)), 0] = np.nan  # a channel that starts late
+            whole = det.flags(x)
+            for _ in range(6):
+                lo = int(rng.integers(0, n))
+                hi = int(rng.integers(lo + 1, min(n, lo + 300) + 1))
+                np.testing.assert_array_equal(_aligned_block_flags(det, x, lo, hi), whole[lo:hi])
+    with pytest.raises(ValueError, match="before must have shape"):
+        det.flags_batch(x[None], before=np.zeros(3))

@@ -78,8 +78,8 @@ def test_run_subsets_equals_a_run_per_subset_measuring_each_window_once(fitted, 
     calls = []
     measure = SensorFrontEnd.measure
     monkeypatch.setattr(SensorFrontEnd, "measure",
-                        lambda fe, blocks, t, flags=None: calls.append(blocks.shape[0])
-                        or measure(fe, blocks, t, flags))
+                        lambda fe, windows, t, flags=None, excised=None:
+                        calls.append(windows.shape[0]) or measure(fe, windows, t, flags, excised))
     got = fitted.run_subsets(recs, subsets + [["s1", "s2"]])
     assert list(got) == subsets
     for sub in subsets:
@@ -146,24 +146,28 @@ def test_a_sensor_of_any_name_gets_the_default_measurement_model():
 
 
 def test_a_window_is_cut_as_a_pass_over_the_whole_recording_cuts_it(fitted):
-    """The block a window is measured from holds the lead-in and look-ahead the exciser needs,
-    and the observers follow the whole recording: away from the recording's ends, a window's
-    cut equals the cut of one pass over the recording (how the training recordings were cut)."""
-    from terrainest.frontend import recording_blocks, window_flags, window_starts
+    """The exciser and the observers pass over the whole recording once: every window's cut,
+    the recording's first and last windows included, is the cut of one pass over the recording
+    (how the training recordings were cut)."""
+    from terrainest.frontend import recording_windows, window_flags, window_rows, window_starts
 
     fe = fitted.front_ends_["s1"]
     assert fe.exciser is not None
-    assert fe.lead >= fe.exciser.baseline_length and fe.ahead == fe.exciser.baseline_length // 2
+    assert fe.lead >= fe.exciser.baseline_length and fe.ahead > fe.exciser.baseline_length // 2
     rec = _faulty_course(903)["s1"]
     whole = fe.cut_mask(rec.signals)
-    starts = rec.t[0] + np.arange(8.0, 20.0, 0.5)
-    blocks = recording_blocks(rec, starts, fe.length, fe.lead, fe.ahead)
-    flags = window_flags(fe.recording_flags(rec), window_starts(rec, starts), fe.length)
-    _, panels = fe.measure(blocks, starts + fitted.window, flags)
-    first = np.searchsorted(rec.t, starts - 1e-9)
+    starts = rec.t[0] + np.arange(0.0, rec.t[-1] - rec.t[0] - fitted.window, 0.5)
+    first = window_starts(rec, starts)
+    windows = recording_windows(rec, starts, fe.length)
+    flags = window_flags(fe.recording_flags(rec), first, fe.length)
+    excised = window_rows(fe.recording_excised(rec.signals), first, fe.length, False)
+    _, panels = fe.measure(windows, starts + fitted.window, flags, excised)
+    assert whole.any()
     for i, a in enumerate(first):
         expected = np.where(whole[a:a + fe.length, None], np.nan, rec.signals[a:a + fe.length]).T
         np.testing.assert_array_equal(np.isnan(panels[i]), np.isnan(expected))
+    with pytest.raises(ValueError, match="exciser's flags"):
+        fe.measure(windows, starts + fitted.window, flags)
 
 
 def test_window_flags_take_each_window_of_the_stream_and_lose_what_lies_outside():
