@@ -92,8 +92,10 @@ class TerrainEstimator(BaseEstimator):
         Seed B's 30 buffered windows to create a class and 20 to retrain it.
     max_per_class : int
         Training windows kept per class (a seeded subsample).
-    n_folds : int
-        Folds for learning the fusion weights.
+    n_folds : int or "auto"
+        Folds for learning the fusion weights: ``"auto"`` holds out one recording of every
+        terrain at a time, as many folds as the terrain with the fewest recordings has (at
+        most 10; `terrainest.fusion.fold_ids`).
     disturbance : bool
         Disturbance observers per sensor and terrain weigh each window by its reliability.
     excise : bool
@@ -147,7 +149,7 @@ class TerrainEstimator(BaseEstimator):
                  expected_duration: float = 15.0, floor: float = 0.05,
                  fusion_weights: "str | Mapping[str, float]" = "auto", auto_label: bool = True,
                  min_new_windows: int = 30, retrain_every: int = 20, max_per_class: int = 500,
-                 n_folds: int = 3, disturbance: bool = True, excise: bool = True,
+                 n_folds: "int | str" = "auto", disturbance: bool = True, excise: bool = True,
                  look_alike: Mapping[str, float] | None = None, look_memory: float = 0.0,
                  look_mix: float | None = 1.0, new_entry_weight: float = 1.0,
                  sensor_health: bool = False, properties: Any = None,

@@ -53,8 +53,10 @@ def check_estimator_params(est: Any) -> None:
         raise ValueError(f"floor must be in (0, 1), got {est.floor!r}")
     for name in ("min_new_windows", "retrain_every", "max_per_class", "n_folds"):
         v = getattr(est, name)
+        if name == "n_folds" and isinstance(v, str) and v == "auto":
+            continue
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (2 if name == "n_folds" else 1):
-            raise ValueError(f"{name} must be a positive integer (n_folds >= 2), got {v!r}")
+            raise ValueError(f"{name} must be a positive integer (n_folds: 'auto' or >= 2), got {v!r}")
 
 
 def check_fit_input(est: Any, recordings: Any, specs: Mapping[str, Any]) -> None:

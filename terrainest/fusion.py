@@ -22,13 +22,19 @@ import numpy as np
 
 from terrainest.filters.hmm import hmm_filter, sticky_transition_matrix
 
-__all__ = ["fold_ids", "fusion_weights", "course_indices", "filtered_accuracy", "WEIGHT_GRID"]
+__all__ = ["fold_ids", "fusion_weights", "course_indices", "filtered_accuracy", "WEIGHT_GRID",
+           "MAX_FOLDS"]
 
 #: Tempering exponents tried per sensor.
 WEIGHT_GRID = (0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
 
 
-def fold_ids(keys: np.ndarray, labels: np.ndarray, n_folds: int) -> tuple[np.ndarray, str]:
+#: Most folds of whole recordings `fold_ids` makes with ``n_folds="auto"``.
+MAX_FOLDS = 10
+
+
+def fold_ids(keys: np.ndarray, labels: np.ndarray,
+             n_folds: "int | str" = "auto") -> tuple[np.ndarray, str]:
     """Fold of every window.
 
     Parameters
@@ -36,11 +42,16 @@ def fold_ids(keys: np.ndarray, labels: np.ndarray, n_folds: int) -> tuple[np.nda
     keys : ndarray of int, shape (n, 2)
         Recording index and start time (ms) of every window.
     labels : ndarray of str, shape (n,)
-    n_folds : int
+    n_folds : int or "auto"
+        ``"auto"``: as many folds of whole recordings as the terrain with the fewest recordings
+        has (at most `MAX_FOLDS`), so that every held-out model is trained on all but one
+        recording of that terrain, as close to the model fitted on all of them as the
+        recordings allow; 3 time blocks when a terrain has a single recording.
 
     Returns
     -------
     folds : ndarray of int, shape (n,)
+        0 .. (number of folds - 1).
     kind : {"recordings", "time blocks"}
         Whole recordings (stratified by each recording's most frequent label) when every class
         is the main label of at least `n_folds` recordings, else `n_folds` contiguous time
@@ -53,8 +64,14 @@ def fold_ids(keys: np.ndarray, labels: np.ndarray, n_folds: int) -> tuple[np.nda
     for r in recs:
         names, counts = np.unique(labels[keys[:, 0] == r], return_counts=True)
         main.setdefault(str(names[np.argmax(counts)]), []).append(int(r))
+    every = set(main) == set(np.unique(labels).tolist())
+    if isinstance(n_folds, str):
+        if n_folds != "auto":
+            raise ValueError(f"n_folds must be 'auto' or an integer >= 2, got {n_folds!r}")
+        fewest = min((len(v) for v in main.values()), default=0)
+        n_folds = min(MAX_FOLDS, fewest) if every and fewest >= 2 else 3
     folds = np.zeros(len(keys), dtype=int)
-    if set(main) == set(np.unique(labels).tolist()) and all(len(v) >= n_folds for v in main.values()):
+    if every and all(len(v) >= n_folds for v in main.values()):
         for rs in main.values():
             for i, r in enumerate(rs):
                 folds[keys[:, 0] == r] = i % n_folds

@@ -188,7 +188,7 @@ def refit_front_ends(est: Any, front_ends: Mapping[str, Any], train: Mapping[str
 
 
 def _out_of_fold(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes: Sequence[str],
-                 n_folds: int, rng: np.random.Generator) -> tuple[dict, dict, set]:
+                 n_folds: "int | str", rng: np.random.Generator) -> tuple[dict, dict, set]:
     """Every sensor's out-of-fold class log-likelihoods keyed by (recording, start ms)."""
     oof: dict[str, dict[tuple[int, int], np.ndarray]] = {}
     labels: dict[tuple[int, int], str] = {}
@@ -197,7 +197,7 @@ def _out_of_fold(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes:
         folds, kind = fold_ids(keys, y, n_folds)
         kinds.add(kind)
         oof[s] = {}
-        for f in range(n_folds):
+        for f in range(int(folds.max(initial=0)) + 1):
             test = folds == f
             train = ~test
             if not test.any() or len(np.unique(y[train])) != len(classes):

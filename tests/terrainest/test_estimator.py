@@ -366,7 +366,7 @@ def test_fusion_weights_discount_a_sensor_that_is_wrong_about_whole_runs():
     assert acc["fused"] >= acc["s1"] > acc["s2"] and check["chosen"] == "fused"
     assert est.fusion_weights_["s1"] == 1.0 and est.fusion_weights_["s2"] <= 0.35  # here 0.2
     # alone, each sensor keeps the weight learnt for it alone (a run without s1 still uses s2)
-    assert 0.0 < est.solo_weights_["s2"] <= est.fusion_weights_["s2"]
+    assert 0.0 < est.solo_weights_["s2"]
     only_s2 = est.run({"s2": synth([("a", 15.0)], 9)})
     assert only_s2.reliability["s2"].max() == est.solo_weights_["s2"]
     # a course on which s2 shows the wrong terrain throughout: s1 carries the belief

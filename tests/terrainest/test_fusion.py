@@ -115,3 +115,29 @@ def test_folds_are_whole_recordings_when_there_are_enough():
     for r in np.unique(keys[:, 0]):
         sel = keys[:, 0] == r
         assert np.all(np.diff(folds[sel]) >= 0) and set(folds[sel]) <= {0, 1, 2, 3}
+
+
+def test_auto_folds_hold_out_one_recording_of_the_rarest_terrain_at_a_time():
+    from terrainest.fusion import MAX_FOLDS, fold_ids
+
+    def keys_of(counts):
+        keys, labels, r = [], [], 0
+        for name, n in counts.items():
+            for _ in range(n):
+                keys += [(r, 750 * i) for i in range(5)]
+                labels += [name] * 5
+                r += 1
+        return np.array(keys), np.array(labels)
+
+    keys, labels = keys_of({"a": 4, "b": 2})
+    folds, kind = fold_ids(keys, labels, "auto")
+    assert kind == "recordings" and folds.max() == 1
+    for f in (0, 1):  # every fold holds one recording of b and two of a
+        held = np.unique(keys[folds == f, 0])
+        assert sorted(labels[np.isin(keys[:, 0], held)][::5].tolist()) == ["a", "a", "b"]
+    folds, kind = fold_ids(*keys_of({"a": 12, "b": 15}), "auto")
+    assert kind == "recordings" and folds.max() == MAX_FOLDS - 1
+    folds, kind = fold_ids(*keys_of({"a": 3, "b": 1}), "auto")  # one recording of b
+    assert kind == "time blocks" and folds.max() == 2
+    with pytest.raises(ValueError, match="n_folds must be 'auto'"):
+        fold_ids(keys, labels, "many")
