@@ -492,3 +492,36 @@ def test_a_sensor_that_alone_departs_from_the_others_loses_its_vote():
     assert np.all(trace.health["s1"][after] < 0.5) and np.all(trace.health["s2"][after] > 0.9)
     assert trace.accuracy(settle=3.0) >= 0.9 > plain.accuracy(settle=3.0)
     np.testing.assert_array_equal(plain.health["s1"], 1.0)  # no health model: always healthy
+
+
+def _decimated(rec, factor):
+    from terrainest.recording import Recording
+    return Recording(rec.t[::factor], rec.signals[::factor], rec.channels, rec.labels[::factor],
+                     sample_rate=rec.sample_rate / factor)
+
+
+def test_step_streaming_equals_run_with_sensors_at_different_rates():
+    """s2 at a fifth of s1's rate: each sensor's exciser and observers follow its own stream
+    (the exciser's segments on its own stride grid, its look-ahead 11 s at 20 Hz), and
+    streaming half-second chunks then finishing gives `run`'s posteriors."""
+    train = training(seconds=60.0)
+    train["s2"] = [_decimated(r, 5) for r in train["s2"]]
+    est = TerrainEstimator(sensors={"s1": SpectralFeatureClassifier(n_bands=8),
+                                    "s2": SpectralFeatureClassifier(n_bands=8)},
+                           window=1.0, expected_duration=10.0, auto_label=False,
+                           random_state=1).fit(train)
+    assert est.sample_rates_ == {"s1": 100.0, "s2": 20.0}
+    recs = course_recordings([("a", 12.0), ("b", 12.0), ("c", 12.0)], 503)
+    recs["s2"] = _decimated(recs["s2"], 5)
+    recs = {s: inject_faults(r, dropout=0.2, bumps=0.3, random_state=k)
+            for k, (s, r) in enumerate(recs.items())}
+    trace = est.run(recs)
+    est.reset()
+    posts = []
+    for k in range(0, 36 * 2):  # half a second at a time: 50 samples of s1, 10 of s2
+        chunk = {"s1": recs["s1"].signals[50 * k:50 * (k + 1)],
+                 "s2": recs["s2"].signals[10 * k:10 * (k + 1)]}
+        posts += [out["posterior"] for out in est.step(chunk)]
+    assert len(posts) < trace.probs.shape[0]  # the last windows wait for s2's look-ahead
+    posts += [out["posterior"] for out in est.finish()]
+    np.testing.assert_allclose(np.array(posts), trace.probs, rtol=0, atol=1e-12)
