@@ -115,10 +115,15 @@ def _running_median(x: np.ndarray, size: int, span: tuple[int, int] | None = Non
     return out.reshape(lead + (n, c))
 
 
+def _stride(size: int) -> int:
+    """Samples between a running median's evaluation points for a median over `size`."""
+    return max(1, size // 20)
+
+
 def _centres(n: int, size: int) -> tuple[np.ndarray, int]:
     """The running median's evaluation points over `n` samples (every ``size // 20``th and the
     last) and their stride."""
-    stride = max(1, size // 20)
+    stride = _stride(size)
     if n <= 4 * stride:  # too short to interpolate: every sample
         stride = 1
     return np.unique(np.append(np.arange(0, n, stride), n - 1)), stride
@@ -186,8 +191,7 @@ class ExcursionDetector:
         medians, each reaching half a baseline and one evaluation stride further back; a whole
         number of strides, so that a block's evaluation points keep their places relative to
         the span."""
-        size = int(self.baseline_length) | 1
-        stride = max(1, size // 20)
+        size, stride = int(self.baseline_length) | 1, self.stride
         need = int(self.hold_after) + 2 * (size // 2 + stride)
         return -(-need // stride) * stride
 
@@ -198,15 +202,14 @@ class ExcursionDetector:
         evaluation stride further on (225 samples with the defaults). A block that ends that
         far after the span, or at the end of the stream, gives the span the flags of one pass
         over the whole stream."""
-        size = int(self.baseline_length) | 1
-        return int(self.hold_before) + 2 * (size // 2 + max(1, size // 20))
+        return int(self.hold_before) + 2 * ((int(self.baseline_length) | 1) // 2 + self.stride)
 
     @property
     def stride(self) -> int:
         """Samples between the running medians' evaluation points (``baseline_length // 20``);
         a block that begins on a multiple of it from the stream's start evaluates them where
         one pass over the whole stream does."""
-        return max(1, (int(self.baseline_length) | 1) // 20)
+        return _stride(int(self.baseline_length) | 1)
 
     def _check_params(self) -> None:
         for name, lo in (("baseline_length", 3), ("hold_before", 0), ("hold_after", 0)):

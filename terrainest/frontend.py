@@ -178,7 +178,15 @@ class SensorFrontEnd:
         the window look back at (`ExcursionDetector.lead_in`, 250 samples with its defaults)
         and one evaluation stride of room to begin the segment on the stride's grid; 0 without
         an exciser (the observers follow the stream itself)."""
-        return 0 if self.exciser is None else int(self.exciser.lead_in + self.exciser.stride)
+        return sum(self.segment_grid)
+
+    @property
+    def segment_grid(self) -> tuple[int, int]:
+        """``(lead_in, stride)`` of the exciser's segments in streaming
+        (`BlockStream.segment`); ``(0, 1)`` without an exciser."""
+        if self.exciser is None:
+            return 0, 1
+        return int(self.exciser.lead_in), int(self.exciser.stride)
 
     @property
     def ahead(self) -> int:

@@ -16,7 +16,7 @@ import numpy as np
 
 from terrainest.filters.disturbance import DisturbanceObserver
 
-__all__ = ["observer_signals", "observer_keys", "window_reliability", "first_recorded"]
+__all__ = ["observer_signals", "observer_keys", "window_reliability"]
 
 
 def observer_signals(signals: list[np.ndarray], budget: int = 30000) -> list[np.ndarray]:
@@ -44,9 +44,3 @@ def window_reliability(obs: DisturbanceObserver, fl: Any, a: int, b: int,
     r = np.clip(r, 0.0, 1.0)
     return r.min(axis=1) if obs.channel_reduce == "min" else r.mean(axis=1)
 
-
-def first_recorded(sigs: np.ndarray) -> np.ndarray:
-    """Index of the first time step of each block (m, n, c) with a recorded sample on some
-    channel (n where none has), shape (m,)."""
-    valid = ~np.isnan(sigs).all(axis=2)
-    return np.where(valid.any(axis=1), np.argmax(valid, axis=1), sigs.shape[1])

@@ -240,10 +240,6 @@ class Stream:
                         for s in estimator.sensor_names_}
         self.flags = {s: FlagStream(fes[s], len(estimator.channels_[s]))
                       for s in estimator.sensor_names_}
-        # where each sensor's exciser segments begin: (lead-in, stride)
-        self._grid = {s: (0, 1) if fes[s].exciser is None else
-                      (int(fes[s].exciser.lead_in), int(fes[s].exciser.stride))
-                      for s in estimator.sensor_names_}
         self.k = 0
 
     def push(self, samples: Mapping[str, np.ndarray]) -> list[dict[str, Any]]:
@@ -265,7 +261,7 @@ class Stream:
             fes = self.session.front_ends
             measured = {}
             for s, st in self.streams.items():
-                window, excised = fes[s].stream_window(*st.segment(k, *self._grid[s]))
+                window, excised = fes[s].stream_window(*st.segment(k, *fes[s].segment_grid))
                 measured[s] = fes[s].measure(window[None], np.array([t]),
                                              self.flags[s].window(st.start(k), fes[s].length),
                                              excised[None])

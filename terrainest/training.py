@@ -221,7 +221,7 @@ def _fixed_weights(given: Mapping[str, float], sensors: Sequence[str]) -> dict[s
 
 
 def learn_fusion(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes: Sequence[str], *,
-                 fusion: "str | Mapping[str, float]", n_folds: int, floor: float,
+                 fusion: "str | Mapping[str, float]", n_folds: "int | str", floor: float,
                  expected_duration: float, hop: float,
                  rng: np.random.Generator) -> tuple[dict[str, float], dict[str, float], dict | None]:
     """Fusion weights per sensor and the filter's check of them (see the module docstring).
