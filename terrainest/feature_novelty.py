@@ -116,6 +116,14 @@ def _halves(y: np.ndarray, groups: np.ndarray, recordings: np.ndarray,
     return halves
 
 
+def _largest_run_mean(ratio: np.ndarray, recordings: np.ndarray) -> float:
+    """The largest mean of `ratio` (n,) over the rows of one recording (`recordings`, (n,)),
+    or 0 when none is positive."""
+    names, idx = np.unique(recordings, return_inverse=True)
+    means = np.bincount(idx, weights=ratio, minlength=names.size) / np.bincount(idx)
+    return float(max(0.0, np.max(means)))
+
+
 class FeatureNovelty:
     """Absolute-scale "new terrain" evidence from a density model of window features.
 
@@ -150,6 +158,14 @@ class FeatureNovelty:
     The ratio is bounded below by ``log(rho)``: a sensor that cannot tell a new terrain from
     a known one does not veto the others, and one that sees a window far from every known class
     says so with growing weight.
+
+    A new run of a known terrain may lie farther from the training runs as a whole than their
+    windows lie from each other (another day, speed or load). Its windows then carry a steady
+    excess of "new" evidence, which the filter would sum over the run. The ratio is therefore
+    lowered by ``run_excess_``, the largest mean ratio over the held-out windows of one
+    recording of a known terrain (classes with two or more recordings, which are held out by
+    recording; 0 when none is positive): a new terrain must look newer, window after window,
+    than the most unusual run of a known one did in training.
 
     Parameters
     ----------
@@ -189,12 +205,15 @@ class FeatureNovelty:
         Held-out log-scores of known cut windows at every lower level (NaN-padded): their law
         is a Gaussian kernel density of the log-score with bandwidth ``cut_bandwidth_``.
     cut_bandwidth_ : ndarray, shape (m - 1,)
+    run_excess_ : float
+        The largest mean log-ratio (nats per window, >= 0) of a held-out known recording,
+        subtracted from every ratio.
     """
 
     _SAVED = ("width", "look_alike", "ridge", "per_class", "random_state", "classes_",
               "scaler_", "gaussians_", "score_shape_", "score_scale_", "class_score_shape_",
               "class_score_scale_", "class_score_law_", "class_log_scores_", "class_bandwidth_",
-              "levels_", "cut_log_scores_", "cut_bandwidth_")
+              "levels_", "cut_log_scores_", "cut_bandwidth_", "run_excess_")
 
     def __init__(self, *, width: float = 5.0, look_alike: float = 0.5, ridge: float = 1e-3,
                  per_class: bool = True, random_state: Any = None) -> None:
@@ -253,6 +272,12 @@ class FeatureNovelty:
         borrowed = single & (between is not None)
         self._fit_score_laws(scores, nearest, valid, rng, borrowed,
                              np.isin(y, self.classes_[~single]))
+        self.run_excess_ = 0.0
+        across = full & np.isfinite(scores) & np.isin(y, self.classes_[~single])
+        if across.any():  # rows of classes held out by recording: new runs of known terrain
+            ratio = self._ratio(scores[across], np.full(int(across.sum()), self.levels_.size - 1),
+                                nearest[across], self.look_alike)
+            self.run_excess_ = _largest_run_mean(ratio, recordings[across])
         return self
 
     def _check_params(self) -> None:
@@ -378,7 +403,8 @@ class FeatureNovelty:
         density of known windows' scores at the window's level of `valid` (default whole; by
         nearest class with `per_class`) and `f_new` that law stretched by `width`. Windows
         below the lowest level get NaN (no evidence). `look_alike` overrides the fitted one (0:
-        the evidence of a new terrain that looks like no known one)."""
+        the evidence of a new terrain that looks like no known one). The run excess is
+        subtracted."""
         rho0 = self.look_alike if look_alike is None else look_alike
         if not (isinstance(rho0, (int, float)) and 0.0 <= rho0 < 1.0):
             raise ValueError(f"look_alike must be in [0, 1), got {look_alike!r}")
@@ -386,11 +412,15 @@ class FeatureNovelty:
         v = np.ones(s.shape[0]) if valid is None else np.asarray(valid, dtype=float)
         b = np.searchsorted(self.levels_, v + 1e-9, side="right") - 1
         low = b < 0
-        b = np.maximum(b, 0)
+        ratio = self._ratio(s, np.maximum(b, 0), nearest, rho0) - self.run_excess_
+        return np.where(np.isfinite(s) & ~low, ratio, np.nan)
+
+    def _ratio(self, s: np.ndarray, b: np.ndarray, nearest: np.ndarray, rho: float) -> np.ndarray:
+        """``log(rho + (1 - rho) f_new(s) / f_known(s))`` of scores `s` at level indices `b`
+        with nearest classes `nearest` (all (n,)), before the run excess."""
         with np.errstate(divide="ignore", invalid="ignore"):
             known = self._known_logpdf(s, b, nearest)
             ratio_new = self._known_logpdf(s / self.width, b, nearest) - np.log(self.width) - known
             # a new terrain may look like a known one to this sensor (probability `look_alike`)
-            ratio = (np.logaddexp(np.log(rho0), np.log1p(-rho0) + ratio_new) if rho0 > 0
-                     else ratio_new)
-        return np.where(np.isfinite(s) & ~low, ratio, np.nan)
+            return (np.logaddexp(np.log(rho), np.log1p(-rho) + ratio_new) if rho > 0
+                    else ratio_new)

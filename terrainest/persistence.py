@@ -42,8 +42,8 @@ __all__ = ["save_model", "load_model", "saved_fields", "MODEL_FORMAT", "MODEL_VE
 
 MODEL_FORMAT = "terrainest.model"
 #: Version 2: every class declares its saved attributes (version 1 saved each object's whole
-#: attribute dictionary).
-MODEL_VERSION = 2
+#: attribute dictionary). Version 3: the novelty model holds its run excess.
+MODEL_VERSION = 3
 
 _SKLEARN_COMMON = ("n_features_in_", "feature_names_in_")
 

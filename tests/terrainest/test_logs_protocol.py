@@ -178,6 +178,25 @@ def test_borealtc_through_the_folder_protocol():
     assert out["fused_minus_best_sensor"]["mean"] >= 0.0
 
 
+@pytest.mark.slow
+@pytest.mark.skipif(not default_borealtc_dir().is_dir(), reason="BorealTC data not present")
+def test_a_long_unusual_run_of_a_known_terrain_is_not_a_new_terrain():
+    """BorealTC's motor log alone, the split of seed 0 whose test runs hold ICE/01 (24 min, far
+    from the other ICE runs to the motor log): before the novelty model's run excess
+    (`FeatureNovelty.run_excess_`) the estimator called 29.5% of the split's windows new and
+    created a class that does not exist (filtered 43.0%, below the baseline's 44.0%)."""
+    config = {"layout": "sensors", "sensors": {"pro": ["curL", "curR", "velL", "velR"]}}
+    folder = logs._folder(default_borealtc_dir(), config)
+    rng = np.random.default_rng(0)
+    for _ in range(7):  # the protocol's seventh split (`logs.run`)
+        train, test = logs.split_runs([r.terrain for r in folder.runs], 0.7, rng)
+        seed = int(rng.integers(2**31))
+    assert "ICE/01" in [f"{folder.runs[i].terrain}/{folder.runs[i].key}" for i in test]
+    out = logs.run_split(default_borealtc_dir(), config, train, test, seed)
+    assert out["created_classes"] == 0 and out["called_new"] <= 0.02  # here 0 and 0.09%
+    assert out["filtered"] >= out["baseline"]["filtered"]  # here 62.4% against 44.0%
+
+
 def test_a_changed_folder_is_read_again(folder, tmp_path):
     import shutil
 

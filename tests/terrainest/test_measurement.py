@@ -221,3 +221,32 @@ def test_a_class_of_one_recording_borrows_the_run_to_run_spread_of_the_others():
     assert model.log_ratio(runs(np.array([-8.0, 8, -8, 8]), 2)[0]).mean() > 5
     g = model.gaussians_
     assert widen(g, np.zeros(3, dtype=bool), B) is g and widen(g, np.ones(3, dtype=bool), None) is g
+
+
+
+def test_the_run_excess_lowers_every_ratio_and_needs_recordings_held_out():
+    """Runs of a terrain differ by an offset: held out by recording, the known windows carry
+    some steady "new" evidence, and every ratio is lowered by the largest mean excess of a
+    held-out run. Without recordings nothing is held out by recording: no excess. A far
+    terrain stays strong evidence for "new"."""
+    from terrainest.measurement import FeatureNovelty
+
+    rng = np.random.default_rng(2)
+    centers = {"a": np.zeros(4), "b": np.full(4, 12.0), "c": np.array([12.0, -12, 12, -12])}
+    F, y, rec = [], [], []
+    for i, (k, c) in enumerate(centers.items()):
+        f, g = _runs(rng, c, 6, 120)
+        F.append(f)
+        y += [k] * len(f)
+        rec.append(g + 10 * i)
+    F, y, rec = np.concatenate(F), np.array(y), np.concatenate(rec)
+    model = FeatureNovelty(random_state=0).fit(F, y, recordings=rec)
+    assert model.run_excess_ > 0.05  # here 0.21 nats per window
+    assert FeatureNovelty(random_state=0).fit(F, y).run_excess_ == 0.0
+    probe = _runs(rng, np.full(4, 3.0), 1, 50)[0]
+    excess = model.run_excess_
+    model.run_excess_ = 0.0
+    raw = model.log_ratio(probe)
+    model.run_excess_ = excess
+    np.testing.assert_allclose(model.log_ratio(probe), raw - excess)
+    assert model.log_ratio(_runs(rng, np.array([-16.0, 16, -16, 16]), 2, 120)[0]).mean() > 5
