@@ -10,10 +10,43 @@ from terrainest._rng import as_generator
 from terrainest.recording import Recording
 
 __all__ = ["training_recordings", "random_course", "simulate_course", "simulated_courses",
-           "switch_latencies",
+           "switch_latencies", "separation",
            "check_train_seconds", "check_train_recordings", "training_seeds", "RIG_OF_SENSOR"]
 
 RIG_OF_SENSOR = {"leg": "leg", "whisker": "whisker"}
+
+
+def separation(new: np.ndarray, known: np.ndarray, false_rate: float) -> tuple[float, float]:
+    """How far a novelty score separates windows of a never-seen terrain from known ones,
+    whatever the threshold.
+
+    Parameters
+    ----------
+    new, known : ndarray, shape (n,) and (m,)
+        Scores (larger: more novel) of new and of known windows; NaN entries are ignored.
+    false_rate : float
+        Share of known windows a threshold may flag, in (0, 1).
+
+    Returns
+    -------
+    auc : float
+        The probability that a new window scores above a known one (ties count half; the
+        Mann-Whitney statistic from mid-ranks); NaN when either side is empty.
+    detected : float
+        Share of new windows above the score that flags `false_rate` of the known ones: the
+        threshold is chosen on the same windows, so this bounds what any threshold achieves at
+        that false-alarm rate; it is not an operating point.
+    """
+    from scipy.stats import rankdata
+
+    new = np.asarray(new, dtype=float)
+    known = np.asarray(known, dtype=float)
+    new, known = new[np.isfinite(new)], known[np.isfinite(known)]
+    if new.size == 0 or known.size == 0:
+        return float("nan"), float("nan")
+    ranks = rankdata(np.concatenate([new, known]))
+    auc = (ranks[: new.size].sum() - new.size * (new.size + 1) / 2) / (new.size * known.size)
+    return float(auc), float(np.mean(new > np.quantile(known, 1.0 - false_rate)))
 
 
 def check_train_seconds(value: Any) -> float | None:

@@ -18,7 +18,11 @@ pooled). Runs missing a sensor's file are scored with the sensors they have; the
 compared with each sensor alone on the runs every sensor recorded (``fused_filtered_common``,
 ``per_sensor`` -> sensor -> ``filtered_common``, ``fused_minus_best_sensor``). With
 ``open_set``, every terrain in turn is also left out of training, and the estimator's recall
-of "new" on it and false "new" on the others are reported.
+of "new" on it and false "new" on the others are reported, with how far its belief off the
+known terrains separates the left-out terrain's windows from the others' whatever the
+threshold: ``open_set_auc`` and ``open_set_recall_bound`` (the recall at the threshold that
+flags `OPEN_SET_FALSE_RATE` of the known windows, chosen on the test windows: a bound on what
+any rule for calling "new" achieves at that false-alarm rate with this evidence).
 
 Rerun: ``terrainest evaluate --protocol logs --data DIR [--config FILE] --seed 0 --json``.
 Figures and run times: ``docs/protocols.md``.
@@ -34,8 +38,12 @@ import numpy as np
 
 from terrainest._rng import as_generator
 from terrainest.belief import estimates
+from terrainest.evaluation.common import separation
 
-__all__ = ["run", "split_runs"]
+__all__ = ["run", "split_runs", "OPEN_SET_FALSE_RATE"]
+
+#: The false "new" rate at which the open set's recall bound is read (issue 21's 5%).
+OPEN_SET_FALSE_RATE = 0.05
 
 _FOLDERS: dict[tuple, Any] = {}
 
@@ -214,27 +222,36 @@ def _confusion(truth: np.ndarray, pred: np.ndarray, classes: Sequence[str]) -> l
 
 
 def _open_set(folder: Any, train: list[int], test: list[int], seed: int) -> dict[str, Any]:
-    """Leave each terrain out of training in turn: recall of "new" on it, false "new" elsewhere."""
+    """Leave each terrain out of training in turn: recall of "new" on it, false "new" elsewhere,
+    and how far the estimator's belief off the known terrains separates the two whatever the
+    threshold (`separation` at 5% of the known windows)."""
     from terrainest.estimator import TerrainEstimator
 
     runs = folder.runs
-    recall, false_new = {}, {}
+    recall, false_new, auc, bound = {}, {}, {}, {}
     for k in sorted({runs[i].terrain for i in train}):
         kept = [runs[i] for i in train if runs[i].terrain != k]
         if len({r.terrain for r in kept}) < 2:
             continue
         est = TerrainEstimator(random_state=seed).fit(folder.recordings(kept))
         known = {str(c) for c in est.classes_}
-        novel_hits, false_hits = [], []
+        novel_hits, false_hits, novel_off, known_off = [], [], [], []
         for i in test:
             trace = est.run(folder.course(runs[i]))
             lab = trace.truth != ""
             called = np.array([m not in known and m != "" for m in trace.map[lab]])
-            (novel_hits if runs[i].terrain == k else false_hits).append(called)
+            on_known = [j for j, h in enumerate(trace.hypotheses) if h in known]
+            off = 1.0 - trace.probs[lab][:, on_known].sum(axis=1)
+            novel = runs[i].terrain == k
+            (novel_hits if novel else false_hits).append(called)
+            (novel_off if novel else known_off).append(off)
         if novel_hits:
             recall[k] = _pooled(novel_hits)
             false_new[k] = _pooled(false_hits)
-    return {"recall": recall, "false_new": false_new}
+            auc[k], bound[k] = separation(np.concatenate(novel_off),
+                                          np.concatenate(known_off) if known_off else np.array([]),
+                                          OPEN_SET_FALSE_RATE)
+    return {"recall": recall, "false_new": false_new, "auc": auc, "recall_bound": bound}
 
 
 def run_split(data: Any, config: Any, train: list[int], test: list[int], seed: int,
@@ -341,9 +358,13 @@ def _aggregate(results: list[dict[str, Any]], open_set: bool) -> dict[str, Any]:
                                                for r in results])
         out["open_set_false_new"] = _summary([np.mean(list(r["open_set"]["false_new"].values()))
                                               for r in results])
+        out["open_set_auc"] = _summary([np.mean(list(r["open_set"]["auc"].values()))
+                                        for r in results])
+        out["open_set_recall_bound"] = _summary(
+            [np.mean(list(r["open_set"]["recall_bound"].values())) for r in results])
         out["open_set_per_class"] = {
-            k: {"recall": _summary([r["open_set"]["recall"].get(k, np.nan) for r in results]),
-                "false_new": _summary([r["open_set"]["false_new"].get(k, np.nan) for r in results])}
+            k: {key: _summary([r["open_set"][key].get(k, np.nan) for r in results])
+                for key in ("recall", "false_new", "auc", "recall_bound")}
             for k in sorted({k for r in results for k in r["open_set"]["recall"]})}
     return out
 

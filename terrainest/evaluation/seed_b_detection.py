@@ -12,6 +12,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from terrainest.evaluation.common import separation
 from terrainest.evaluation.whisker_data import Recordings, _known, panel
 from terrainest.models.eigen import EIGENVALUE_FLOOR, EigenFeatureClassifier, _panel_features
 from terrainest.models.novelty import (
@@ -33,17 +34,10 @@ SEED_M_DISC = 20.0
 
 def _separation(new: np.ndarray, known: np.ndarray) -> dict[str, float]:
     """How far the novelty score separates a held-out terrain's windows (`new`) from known
-    ones (`known`), whatever the threshold: the ROC AUC (the probability that a new window
-    scores above a known one) and the share of new windows above the score that flags 10% of
-    the known windows (a threshold chosen on the test windows themselves: a bound on what
-    any M_disc achieves at that false-alarm rate, not an operating point)."""
-    new, known = new[np.isfinite(new)], known[np.isfinite(known)]
-    if new.size == 0 or known.size == 0:
-        return {"auc": float("nan"), "new_detected_at_10pct_flagged": float("nan")}
-    greater = np.mean(new[:, None] > known[None, :])
-    ties = np.mean(new[:, None] == known[None, :])
-    return {"auc": float(greater + 0.5 * ties),
-            "new_detected_at_10pct_flagged": float(np.mean(new > np.quantile(known, 0.9)))}
+    ones (`known`), whatever the threshold (`terrainest.evaluation.common.separation` at 10%
+    of the known windows flagged): ``auc`` and ``new_detected_at_10pct_flagged``."""
+    auc, detected = separation(new, known, 0.1)
+    return {"auc": auc, "new_detected_at_10pct_flagged": detected}
 
 
 def detection_rates(train: Recordings, test: Recordings, *,

@@ -132,9 +132,29 @@ def test_protocol_on_a_dask_cluster_gives_the_figures_of_one_process(folder):
 def test_open_set_scores_each_left_out_terrain(folder):
     out = logs.run(data=folder, splits=1, seed=0, open_set=True)
     assert set(out["open_set_per_class"]) == set(POLE)
-    for key in ("open_set_new_recall", "open_set_false_new"):
+    for key in ("open_set_new_recall", "open_set_false_new", "open_set_auc",
+                "open_set_recall_bound"):
         v = out[key]["mean"]
         assert 0.0 <= v <= 1.0 and not math.isnan(v)
+    # the terrains differ in their spectra: the belief off the known ones separates a left-out
+    # terrain's windows from the others' better than chance
+    assert out["open_set_auc"]["mean"] > 0.6
+    assert set(out["open_set_per_class"]["sand"]) == {"recall", "false_new", "auc",
+                                                      "recall_bound"}
+
+
+def test_separation_is_the_mann_whitney_auc_and_a_bound_at_the_false_rate():
+    from terrainest.evaluation.common import separation
+
+    rng = np.random.default_rng(0)
+    new, known = rng.normal(1.0, 1.0, 300), rng.normal(0.0, 1.0, 500)
+    auc, bound = separation(new, known, 0.05)
+    pairwise = np.mean(new[:, None] > known[None, :])
+    assert auc == pytest.approx(pairwise, abs=1e-12)
+    assert bound == pytest.approx(np.mean(new > np.quantile(known, 0.95)))
+    tied = separation(np.array([1.0, 1.0]), np.array([1.0, np.nan]), 0.05)
+    assert tied[0] == 0.5 and tied[1] == 0.0
+    assert all(np.isnan(separation(np.array([np.nan]), known, 0.05)))
 
 
 def test_protocol_refuses_a_folder_without_two_terrains_of_two_runs(folder, tmp_path):
