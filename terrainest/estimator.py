@@ -241,7 +241,7 @@ class TerrainEstimator(BaseEstimator):
         self.fusion_weights_, self.solo_weights_, self.fusion_check_ = learn_fusion(
             specs, panels, classes, fusion=self.fusion_weights, n_folds=self.n_folds,
             floor=self.floor, expected_duration=self.expected_duration, hop=self.hop_seconds,
-            rng=rng)
+            max_per_class=self.max_per_class, rng=rng)
         catalogue = as_catalogue(self.properties)
         if catalogue is None:
             catalogue = properties_from_recordings(recordings)

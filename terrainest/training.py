@@ -188,8 +188,11 @@ def refit_front_ends(est: Any, front_ends: Mapping[str, Any], train: Mapping[str
 
 
 def _out_of_fold(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes: Sequence[str],
-                 n_folds: "int | str", rng: np.random.Generator) -> tuple[dict, dict, set]:
-    """Every sensor's out-of-fold class log-likelihoods keyed by (recording, start ms)."""
+                 n_folds: "int | str", max_per_class: int,
+                 rng: np.random.Generator) -> tuple[dict, dict, set]:
+    """Every sensor's out-of-fold class log-likelihoods keyed by (recording, start ms); each
+    held-out model is fitted as the deployed one is, on at most `max_per_class` windows of
+    every class (`balanced`)."""
     oof: dict[str, dict[tuple[int, int], np.ndarray]] = {}
     labels: dict[tuple[int, int], str] = {}
     kinds = set()
@@ -202,8 +205,9 @@ def _out_of_fold(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes:
             train = ~test
             if not test.any() or len(np.unique(y[train])) != len(classes):
                 continue  # this fold lacks a class
+            Xt, yt, _ = balanced(X[train], y[train], keys[train, 0], max_per_class, rng)
             model = SensorModel(specs[s], novelty=False,
-                                random_state=int(rng.integers(2**31))).fit(X[train], y[train])
+                                random_state=int(rng.integers(2**31))).fit(Xt, yt)
             ll, _ = model.log_likelihoods(X[test])
             order = [list(model.classes_).index(k) for k in classes]
             for key, row, lab in zip(map(tuple, keys[test]), ll[:, order], y[test]):
@@ -222,7 +226,7 @@ def _fixed_weights(given: Mapping[str, float], sensors: Sequence[str]) -> dict[s
 
 def learn_fusion(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes: Sequence[str], *,
                  fusion: "str | Mapping[str, float]", n_folds: "int | str", floor: float,
-                 expected_duration: float, hop: float,
+                 expected_duration: float, hop: float, max_per_class: int,
                  rng: np.random.Generator) -> tuple[dict[str, float], dict[str, float], dict | None]:
     """Fusion weights per sensor and the filter's check of them (see the module docstring).
 
@@ -245,7 +249,7 @@ def learn_fusion(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes:
         return weights, dict(weights), None
     if fusion != "auto":
         raise ValueError(f"fusion_weights must be 'auto' or a dict, got {fusion!r}")
-    oof, labels, kinds = _out_of_fold(specs, panels, classes, n_folds, rng)
+    oof, labels, kinds = _out_of_fold(specs, panels, classes, n_folds, max_per_class, rng)
     common = set.intersection(*(set(d) for d in oof.values())) if oof else set()
     if len(common) < 20:
         return {s: 1.0 for s in sensors}, {s: 1.0 for s in sensors}, None

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
 
 from terrainest.recording import Recording
 from terrainest.training import fit_observers
@@ -46,3 +47,37 @@ def test_fit_warns_about_too_little_training_data():
     text = [str(w.message) for w in caught]
     assert any("'a'" in t and "12 training windows" in t and "100" in t for t in text)
     assert any("one recording of terrain 'b'" in t for t in text)
+
+
+class _Counting(ClassifierMixin, BaseEstimator):
+    """A classifier that remembers how many windows of each class every fit saw."""
+
+    seen: list = []
+
+    def fit(self, X, y):
+        self.classes_ = np.unique(y)
+        _Counting.seen.append(np.unique(y, return_counts=True)[1].max())
+        return self
+
+    def predict_proba(self, X):
+        return np.full((len(X), self.classes_.size), 1.0 / self.classes_.size)
+
+
+def test_held_out_models_are_fitted_on_as_many_windows_as_the_deployed_one():
+    """The fusion weights are learnt from held-out models: each must be fitted as the deployed
+    model is, on at most `max_per_class` windows of every class (`balanced`), or the weights
+    describe another model (and the folds cost far more)."""
+    from terrainest.training import _out_of_fold
+
+    rng = np.random.default_rng(0)
+    n_rec, per = 8, 30
+    X = rng.normal(size=(2 * n_rec * per, 2, 16))
+    y = np.repeat(["a", "b"], n_rec * per)
+    keys = np.column_stack([np.repeat(np.arange(2 * n_rec), per),
+                            np.tile(np.arange(per) * 750, 2 * n_rec)])
+    _Counting.seen = []
+    oof, labels, kinds = _out_of_fold({"s": _Counting()}, {"s": (X, y, keys)}, ("a", "b"),
+                                      "auto", 50, np.random.default_rng(1))
+    assert kinds == {"recordings"} and len(_Counting.seen) == 8
+    assert max(_Counting.seen) == 50  # 7 recordings x 30 windows of each class held in
+    assert len(oof["s"]) == len(y)
