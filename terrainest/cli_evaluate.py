@@ -28,7 +28,8 @@ PROTOCOLS = {
 EVALUATE_OPTIONS = {"--seed": "seed", "--data": "data", "--model": "model", "--quick": "quick",
                     "--train-seconds": "train_seconds", "--train-recordings": "train_recordings",
                     "--config": "config", "--splits": "splits", "--open-set": "open_set",
-                    "--workers": "workers", "--scheduler": "scheduler", "--window": "window_s"}
+                    "--workers": "workers", "--scheduler": "scheduler", "--window": "window_s",
+                    "--train-fraction": "train_fraction"}
 
 
 def _protocol_kwargs(args: argparse.Namespace, run: Callable[..., Any]) -> dict[str, Any]:
@@ -94,6 +95,9 @@ def _add_evaluate(sub: Any) -> None:
                                     "(default DIR/terrainest.json; --protocol logs)")
     p.add_argument("--splits", type=int, default=None,
                    help="random splits by run (protocol logs, default 10; borealtc)")
+    p.add_argument("--train-fraction", type=float, default=None,
+                   help="share of every terrain's runs trained on (protocol logs, default 0.7; "
+                        "0.2 asks how the defaults do with few training runs)")
     p.add_argument("--open-set", action="store_true",
                    help="also leave every terrain out in turn and score it as new (protocol logs)")
     p.add_argument("--workers", type=int, default=None,

@@ -94,8 +94,9 @@ class TerrainEstimator(BaseEstimator):
         Training windows kept per class (a seeded subsample).
     n_folds : int or "auto"
         Folds for learning the fusion weights: ``"auto"`` holds out one recording of every
-        terrain at a time, as many folds as the terrain with the fewest recordings has (at
-        most 10; `terrainest.fusion.fold_ids`).
+        terrain at a time, as many folds as the terrain with the fewest recordings has among
+        those with two or more (at most 10; a terrain's single recording is cut into time
+        blocks; `terrainest.fusion.fold_ids`).
     disturbance : bool
         Disturbance observers per sensor and terrain weigh each window by its reliability.
     excise : bool

@@ -2,9 +2,9 @@
 
 Pure functions over arrays, used by `terrainest.TerrainEstimator.fit`:
 
-- `fold_ids`: folds of the training windows, whole recordings when there are enough of them
-  (held-out windows then come from runs the models never saw, as in use), else contiguous time
-  blocks of every recording;
+- `fold_ids`: folds of the training windows, whole recordings of every terrain that has two or
+  more (held-out windows then come from runs the models never saw, as in use), contiguous time
+  blocks of a terrain's single recording;
 - `fusion_weights`: the per-sensor tempering exponents that minimise the log loss of the fused
   posterior (coordinate descent over a grid): of the terrain filter's posterior along
   courses of held-out windows when courses are given, else of the per-window posterior;
@@ -37,25 +37,34 @@ def fold_ids(keys: np.ndarray, labels: np.ndarray,
              n_folds: "int | str" = "auto") -> tuple[np.ndarray, str]:
     """Fold of every window.
 
+    A recording whose most frequent label is the most frequent label of at least two
+    recordings goes whole into one fold (such recordings of a class are spread over the
+    folds), so its held-out predictions are those of a run the models never saw, as in use.
+    A recording of a class with a single recording is cut into `n_folds` contiguous time
+    blocks, one per fold, so that every fold's training keeps that class. On real logs one run
+    differs from another more than windows of one run do, and the held-out predictions must
+    show that wherever the recordings allow it: one terrain with a single recording does not
+    make every other terrain's folds within-run.
+
     Parameters
     ----------
     keys : ndarray of int, shape (n, 2)
         Recording index and start time (ms) of every window.
     labels : ndarray of str, shape (n,)
     n_folds : int or "auto"
-        ``"auto"``: as many folds of whole recordings as the terrain with the fewest recordings
-        has (at most `MAX_FOLDS`), so that every held-out model is trained on all but one
-        recording of that terrain, as close to the model fitted on all of them as the
-        recordings allow; 3 time blocks when a terrain has a single recording.
+        ``"auto"``: as many folds as the terrain with the fewest recordings has among those
+        with two or more (at most `MAX_FOLDS`), so that every held-out model is trained on all
+        but one recording of that terrain, as close to the model fitted on all of them as the
+        recordings allow; at least 3 when some recording is cut into time blocks, and 3 time
+        blocks when no terrain has two recordings.
 
     Returns
     -------
     folds : ndarray of int, shape (n,)
         0 .. (number of folds - 1).
-    kind : {"recordings", "time blocks"}
-        Whole recordings (stratified by each recording's most frequent label) when every class
-        is the main label of at least `n_folds` recordings, else `n_folds` contiguous time
-        blocks of every recording (so each fold holds every terrain).
+    kind : {"recordings", "time blocks", "recordings and time blocks"}
+        Whole recordings everywhere, time blocks of every recording (no terrain has two
+        recordings, or a fold's training would lack a class), or both.
     """
     keys = np.asarray(keys)
     labels = np.asarray(labels)
@@ -64,24 +73,32 @@ def fold_ids(keys: np.ndarray, labels: np.ndarray,
     for r in recs:
         names, counts = np.unique(labels[keys[:, 0] == r], return_counts=True)
         main.setdefault(str(names[np.argmax(counts)]), []).append(int(r))
-    every = set(main) == set(np.unique(labels).tolist())
+    several = {k: v for k, v in main.items() if len(v) >= 2}
+    blocked = [r for k, v in main.items() if len(v) < 2 for r in v]
     if isinstance(n_folds, str):
         if n_folds != "auto":
             raise ValueError(f"n_folds must be 'auto' or an integer >= 2, got {n_folds!r}")
-        fewest = min((len(v) for v in main.values()), default=0)
-        n_folds = min(MAX_FOLDS, fewest) if every and fewest >= 2 else 3
+        fewest = min((len(v) for v in several.values()), default=0)
+        n_folds = min(MAX_FOLDS, max(fewest, 3 if blocked else 2)) if several else 3
     folds = np.zeros(len(keys), dtype=int)
-    if every and all(len(v) >= n_folds for v in main.values()):
-        for rs in main.values():
-            for i, r in enumerate(rs):
-                folds[keys[:, 0] == r] = i % n_folds
-        return folds, "recordings"
+    for rs in several.values():
+        for i, r in enumerate(rs):
+            folds[keys[:, 0] == r] = i % n_folds
+    _time_blocks(folds, keys, blocked, n_folds)
+    present = np.unique(labels)
+    if several and all(np.isin(present, labels[folds != f]).all() for f in range(n_folds)):
+        return folds, "recordings and time blocks" if blocked else "recordings"
+    _time_blocks(folds, keys, recs, n_folds)
+    return folds, "time blocks"
+
+
+def _time_blocks(folds: np.ndarray, keys: np.ndarray, recs, n_folds: int) -> None:
+    """Cut each of `recs` into `n_folds` contiguous time blocks, block f into fold f (in place)."""
     for r in recs:
         sel = keys[:, 0] == r
         t = keys[sel, 1]
         span = max(int(t.max() - t.min()), 1)
         folds[sel] = np.minimum((n_folds * (t - t.min())) // (span + 1), n_folds - 1)
-    return folds, "time blocks"
 
 
 def _fused(L: Mapping[str, np.ndarray], weights: Mapping[str, float]) -> np.ndarray:

@@ -1,7 +1,8 @@
 """What `TerrainEstimator.fit` learns, as functions: observers, training windows, models, fusion.
 
 Fusion weights are tempering exponents per sensor, learnt from out-of-fold predictions (folds of
-whole recordings when there are enough, else contiguous time blocks: `terrainest.fusion`) as the
+whole recordings of every terrain that has several, time blocks of a single one:
+`terrainest.fusion`) as the
 exponents that minimise the log loss of the terrain filter's posterior along random courses
 spliced from held-out stretches. A per-window loss cannot see errors that persist along a run
 (a model that is wrong about a whole run is wrong in every one of its windows); weighted for

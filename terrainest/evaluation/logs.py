@@ -44,6 +44,8 @@ __all__ = ["run", "split_runs", "OPEN_SET_FALSE_RATE"]
 
 #: The false "new" rate at which the open set's recall bound is read (issue 21's 5%).
 OPEN_SET_FALSE_RATE = 0.05
+#: Draws of a terrain's runs `split_runs` makes to train every sensor on it.
+REDRAWS = 100
 
 _FOLDERS: dict[tuple, Any] = {}
 
@@ -73,21 +75,30 @@ def _folder(data: Any, config: Any):
 
 
 def split_runs(terrains: Sequence[str], train_fraction: float,
-               rng: np.random.Generator) -> tuple[list[int], list[int]]:
+               rng: np.random.Generator,
+               sensors: Sequence[frozenset] | None = None) -> tuple[list[int], list[int]]:
     """One stratified split of runs (given by their terrains) into training and test indices.
 
     Every terrain with at least two runs puts ``round((1 - train_fraction) n)`` of its `n`
     runs (at least one, at most ``n - 1``) into the test set; a terrain with one run is only
-    trained on. Both lists are sorted.
+    trained on. With `sensors` (the sensors each run recorded), a terrain's runs are drawn
+    again (up to `REDRAWS` times) while its training runs miss a sensor that some of its runs
+    recorded, since every sensor is trained on the same terrains (`TerrainEstimator.fit`);
+    a draw that already covers every sensor takes nothing more from `rng`. Both lists are
+    sorted.
     """
     terrains = np.asarray(terrains)
     train, test = [], []
     for k in sorted(set(terrains.tolist())):
         idx = np.flatnonzero(terrains == k)
-        idx = idx[rng.permutation(idx.size)]
         n_test = 0 if idx.size < 2 else int(min(idx.size - 1, max(1, round((1 - train_fraction) * idx.size))))
-        test += idx[:n_test].tolist()
-        train += idx[n_test:].tolist()
+        wanted = frozenset().union(*(sensors[i] for i in idx)) if sensors is not None else None
+        for _ in range(REDRAWS):
+            order = idx[rng.permutation(idx.size)]
+            if wanted is None or frozenset().union(*(sensors[i] for i in order[n_test:])) == wanted:
+                break
+        test += order[:n_test].tolist()
+        train += order[n_test:].tolist()
     return sorted(train), sorted(test)
 
 
@@ -414,13 +425,14 @@ def run(*, data: Any, config: Any = None, seed: int = 0, splits: int | None = No
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     folder = _folder(data, config)
     terrains = [r.terrain for r in folder.runs]
+    sensors = [frozenset(r.sensors) for r in folder.runs]
     if sum(terrains.count(k) >= 2 for k in set(terrains)) < 2:
         raise ValueError(f"{data}: the logs protocol needs at least two terrains with two or more "
                          f"runs each (it has {dict((k, terrains.count(k)) for k in sorted(set(terrains)))})")
     rng = as_generator(seed)
     jobs = []
     for _ in range(splits):
-        train, test = split_runs(terrains, train_fraction, rng)
+        train, test = split_runs(terrains, train_fraction, rng, sensors)
         jobs.append((data, config, train, test, int(rng.integers(2**31)), open_set))
     out = _aggregate(_map_splits(jobs, workers, progress, scheduler), open_set)
     out["setup"] = {"data": str(data), "runs": len(folder.runs), "terrains": list(folder.terrains),

@@ -101,7 +101,7 @@ def test_courses_splice_stretches_of_alternating_classes():
                        random_state=np.random.default_rng(0))
 
 
-def test_folds_are_whole_recordings_when_there_are_enough():
+def test_folds_are_whole_recordings_of_every_terrain_that_has_several():
     keys, y, _ = _runs(runs_per_class=3, n=5)
     labels = np.array(["abc"[k] for k in y])
     folds, kind = fold_ids(keys, labels, 3)
@@ -110,11 +110,22 @@ def test_folds_are_whole_recordings_when_there_are_enough():
         assert np.unique(folds[keys[:, 0] == r]).size == 1  # a recording stays in one fold
     for f in range(3):
         assert set(labels[folds == f]) == {"a", "b", "c"}
-    folds, kind = fold_ids(keys, labels, 4)  # 3 recordings per class < 4 folds
-    assert kind == "time blocks"
+    folds, kind = fold_ids(keys, labels, 4)  # more folds than recordings: still whole runs
+    assert kind == "recordings"
     for r in np.unique(keys[:, 0]):
-        sel = keys[:, 0] == r
-        assert np.all(np.diff(folds[sel]) >= 0) and set(folds[sel]) <= {0, 1, 2, 3}
+        assert np.unique(folds[keys[:, 0] == r]).size == 1
+    single = np.isin(keys[:, 0], np.unique(keys[labels != "c", 0])) | (keys[:, 0] == keys[labels == "c", 0][0])
+    folds, kind = fold_ids(keys[single], labels[single], 3)  # one recording of c
+    assert kind == "recordings and time blocks"
+    k, lab = keys[single], labels[single]
+    for r in np.unique(k[:, 0]):
+        sel = k[:, 0] == r
+        if lab[sel][0] == "c":  # cut into contiguous blocks, one per fold
+            assert np.all(np.diff(folds[sel]) >= 0) and set(folds[sel]) == {0, 1, 2}
+        else:
+            assert np.unique(folds[sel]).size == 1
+    for f in range(3):  # every fold's training keeps every class
+        assert set(lab[folds != f]) == {"a", "b", "c"}
 
 
 def test_auto_folds_hold_out_one_recording_of_the_rarest_terrain_at_a_time():
@@ -138,6 +149,8 @@ def test_auto_folds_hold_out_one_recording_of_the_rarest_terrain_at_a_time():
     folds, kind = fold_ids(*keys_of({"a": 12, "b": 15}), "auto")
     assert kind == "recordings" and folds.max() == MAX_FOLDS - 1
     folds, kind = fold_ids(*keys_of({"a": 3, "b": 1}), "auto")  # one recording of b
+    assert kind == "recordings and time blocks" and folds.max() == 2
+    folds, kind = fold_ids(*keys_of({"a": 1, "b": 1}), "auto")  # no terrain with two
     assert kind == "time blocks" and folds.max() == 2
     with pytest.raises(ValueError, match="n_folds must be 'auto'"):
         fold_ids(keys, labels, "many")

@@ -60,6 +60,25 @@ def test_split_runs_is_stratified_and_keeps_one_run_terrains_for_training():
     assert again == (train, test)
 
 
+def test_split_runs_trains_every_sensor_on_every_terrain_it_recorded():
+    """Terrain "a" has 4 runs, only one of which recorded the IMU: at 20% training (one run of
+    "a" trained on) a plain draw often tests that run, and `fit` would refuse an IMU trained
+    on fewer terrains than the motor log."""
+    terrains = ["a"] * 4 + ["b"] * 4
+    sensors = [frozenset({"pro"})] * 3 + [frozenset({"imu", "pro"})] + [frozenset({"imu", "pro"})] * 4
+    plain_miss = 0
+    for seed in range(20):
+        train, test = logs.split_runs(terrains, 0.2, np.random.default_rng(seed), sensors)
+        assert 3 in train and sum(terrains[i] == "a" for i in test) == 3
+        plain, _ = logs.split_runs(terrains, 0.2, np.random.default_rng(seed))
+        plain_miss += 3 not in plain
+    assert plain_miss > 0  # the redraw is what keeps the IMU's run of "a" in training
+    # where every draw covers the sensors, the split is the plain one, bit for bit
+    full = [frozenset({"imu", "pro"})] * 8
+    assert (logs.split_runs(terrains, 0.5, np.random.default_rng(3), full)
+            == logs.split_runs(terrains, 0.5, np.random.default_rng(3)))
+
+
 def test_baseline_filters_better_than_its_single_windows(folder):
     logs_ = load_log_folder(folder)
     train = [r for r in logs_.runs if r.key != "02"]
@@ -176,6 +195,10 @@ def test_cli_runs_the_logs_protocol_and_refuses_its_options_elsewhere(folder, ca
                  "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["setup"]["splits"] == 1 and "baseline_filtered" in out
+    assert out["setup"]["train_fraction"] == 0.7
+    assert main(["evaluate", "--protocol", "logs", "--data", str(folder), "--splits", "1",
+                 "--train-fraction", "0.5", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["setup"]["train_fraction"] == 0.5
     assert main(["evaluate", "--protocol", "seed-a", "--open-set"]) == 2
     assert "does not take --open-set" in capsys.readouterr().err
 
@@ -215,6 +238,23 @@ def test_a_long_unusual_run_of_a_known_terrain_is_not_a_new_terrain():
     out = logs.run_split(default_borealtc_dir(), config, train, test, seed)
     assert out["created_classes"] == 0 and out["called_new"] <= 0.02  # here 0 and 0.09%
     assert out["filtered"] >= out["baseline"]["filtered"]  # here 62.4% against 44.0%
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not default_borealtc_dir().is_dir(), reason="BorealTC data not present")
+def test_few_training_runs_do_not_create_terrains_that_do_not_exist():
+    """BorealTC with a fifth of every terrain's runs trained on (ASPHALT: one run), the first
+    split of seed 0 (`--train-fraction 0.2`): when one terrain's single run made every fold of
+    the fusion weights a time block of each run, the weights were learnt within runs (IMU 1.0),
+    the filter was overconfident on new runs and the split created 6 classes, with 13.5% of
+    known windows called new (fused 59.4% against the baseline's 67.3%)."""
+    folder = logs._folder(default_borealtc_dir(), None)
+    rng = np.random.default_rng(0)
+    train, test = logs.split_runs([r.terrain for r in folder.runs], 0.2, rng,
+                                  [frozenset(r.sensors) for r in folder.runs])
+    out = logs.run_split(default_borealtc_dir(), None, train, test, int(rng.integers(2**31)))
+    assert out["created_classes"] == 0 and out["called_new"] <= 0.03  # here 0 and 1.0%
+    assert out["fusion_weights"]["imu"] < 1.0  # here 0.5
 
 
 def test_a_changed_folder_is_read_again(folder, tmp_path):
