@@ -1,8 +1,9 @@
 """Protocol ``logs``: the estimator's defaults on a folder of labelled real logs, beside a baseline.
 
 The folder is read by `terrainest.load_log_folder` (layouts and configuration: its module
-docstring; the README's "Your own logs"). Runs are split 70/30, stratified by terrain (a terrain
-with one run is only trained on), ten times by default. On every split:
+docstring; the README's "Your own logs"). Runs are split 70/30 (`train_fraction`), stratified by
+terrain (a terrain with one run is only trained on; every sensor trained on every terrain it
+recorded), ten times by default. On every split:
 
 - ``TerrainEstimator(random_state=...)`` with its defaults is fitted on the training runs and
   run over every test run with all its sensors (fused) and with each sensor alone;
