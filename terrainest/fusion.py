@@ -22,8 +22,8 @@ import numpy as np
 
 from terrainest.filters.hmm import hmm_filter, sticky_transition_matrix
 
-__all__ = ["fold_ids", "fusion_weights", "course_indices", "filtered_accuracy", "WEIGHT_GRID",
-           "MAX_FOLDS"]
+__all__ = ["fold_ids", "fusion_weights", "course_indices", "filtered_accuracy",
+           "filtered_hits", "clearly_better", "WEIGHT_GRID", "SPREAD", "MAX_FOLDS"]
 
 #: Tempering exponents tried per sensor.
 WEIGHT_GRID = (0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
@@ -31,6 +31,10 @@ WEIGHT_GRID = (0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
 
 #: Most folds of whole recordings `fold_ids` makes with ``n_folds="auto"``.
 MAX_FOLDS = 10
+
+#: Standard errors by which a sensor alone must beat the fusion on held-out recordings
+#: (`clearly_better`): a one-sided test at about 2.3%.
+SPREAD = 2.0
 
 
 def fold_ids(keys: np.ndarray, labels: np.ndarray,
@@ -241,14 +245,51 @@ def course_indices(keys: np.ndarray, y: np.ndarray, *, step_ms: float, mean_wind
     return np.array(out)
 
 
-def filtered_accuracy(L: Mapping[str, np.ndarray], y: np.ndarray, weights: Mapping[str, float],
-                      idx: np.ndarray, *, expected_duration: float, dt: float) -> float:
-    """Accuracy of the filtered MAP class over the course `idx` (from a uniform belief).
+def filtered_hits(L: Mapping[str, np.ndarray], y: np.ndarray, weights: Mapping[str, float],
+                  idx: np.ndarray, *, expected_duration: float, dt: float) -> np.ndarray:
+    """Whether the filtered MAP class is right, window by window over the course `idx`.
 
-    The filter is the estimator's: sticky transitions from `expected_duration` and `dt` (s)
-    over the K known classes, fed ``sum_s w_s L_s``.
+    The filter is the estimator's, from a uniform belief: sticky transitions from
+    `expected_duration` and `dt` (s) over the K known classes, fed ``sum_s w_s L_s``.
+
+    Returns
+    -------
+    ndarray of bool, shape (len(idx),)
     """
     K = next(iter(L.values())).shape[1]
     A = sticky_transition_matrix(K, expected_duration=expected_duration, dt=dt)
     P = hmm_filter(np.full(K, 1.0 / K), A, _fused(L, weights)[idx]).filtered_probs
-    return float(np.mean(P.argmax(axis=1) == np.asarray(y)[idx]))
+    return P.argmax(axis=1) == np.asarray(y)[idx]
+
+
+def filtered_accuracy(L: Mapping[str, np.ndarray], y: np.ndarray, weights: Mapping[str, float],
+                      idx: np.ndarray, *, expected_duration: float, dt: float) -> float:
+    """Accuracy of the filtered MAP class over the course `idx` (`filtered_hits`, averaged)."""
+    return float(np.mean(filtered_hits(L, y, weights, idx, expected_duration=expected_duration,
+                                       dt=dt)))
+
+
+def clearly_better(hits: np.ndarray, than: np.ndarray, groups: np.ndarray) -> bool:
+    """Whether `hits` beat `than` on the held-out recordings beyond their spread.
+
+    The accuracies are compared recording by recording (`groups`): the mean of the per-
+    recording differences must exceed `SPREAD` standard errors of that mean. A course's
+    windows are not independent (a sensor that misreads a run misreads all of its windows), so
+    the number of recordings, not of windows, is what a difference is judged on; with a
+    handful of held-out runs, a sensor alone that wins on one of them is not clearly better.
+
+    Parameters
+    ----------
+    hits, than : ndarray of bool, shape (n,)
+        Right or wrong, window by window, for the two candidates.
+    groups : ndarray, shape (n,)
+        Recording of each window.
+    """
+    names, inv = np.unique(np.asarray(groups), return_inverse=True)
+    if names.size < 2:
+        return False
+    count = np.bincount(inv, minlength=names.size)
+    d = (np.bincount(inv, weights=np.asarray(hits, dtype=float), minlength=names.size)
+         - np.bincount(inv, weights=np.asarray(than, dtype=float), minlength=names.size)) / count
+    se = d.std(ddof=1) / np.sqrt(names.size)
+    return bool(d.mean() > SPREAD * se and d.mean() > 0)

@@ -7,8 +7,9 @@ exponents that minimise the log loss of the terrain filter's posterior along ran
 spliced from held-out stretches. A per-window loss cannot see errors that persist along a run
 (a model that is wrong about a whole run is wrong in every one of its windows); weighted for
 single windows such a sensor is over-counted by the filter, which then locks onto a wrong
-terrain. The same courses then check the weights: when one sensor alone is more accurate there
-than the fusion, that sensor alone is used.
+terrain. The same courses then check the weights: when one sensor alone is clearly more accurate
+there than the fusion (recording by recording, beyond their spread: `terrainest.fusion.clearly_better`),
+that sensor alone is used.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from terrainest.alignment import windows_at
 from terrainest.filters.disturbance import DisturbanceObserver
 from terrainest.filters.hmm import sticky_transition_matrix
 from terrainest.filters.likelihood import floor_loglik
-from terrainest.fusion import course_indices, filtered_accuracy, fold_ids, fusion_weights
+from terrainest.fusion import clearly_better, course_indices, filtered_hits, fold_ids, fusion_weights
 from terrainest.measurement import MIN_CLASS_SCORES, SensorModel
 from terrainest.recording import Recording
 from terrainest.reliability import observer_signals
@@ -268,10 +269,11 @@ def learn_fusion(specs: Mapping[str, Any], panels: Mapping[str, tuple], classes:
     candidates = {"fused": weights}
     for s in sensors:  # each sensor alone, with the weight it would get alone
         candidates[s] = {t: (solo[s] if t == s else 0.0) for t in sensors}
-    acc = {name: filtered_accuracy(L, y, w, idx, expected_duration=expected_duration, dt=hop)
-           for name, w in candidates.items()}
+    hits = {name: filtered_hits(L, y, w, idx, expected_duration=expected_duration, dt=hop)
+            for name, w in candidates.items()}
+    acc = {name: float(h.mean()) for name, h in hits.items()}
     best = max(sensors, key=lambda s: acc[s])
-    chosen = best if acc[best] > acc["fused"] else "fused"
+    chosen = best if clearly_better(hits[best], hits["fused"], keys[idx, 0]) else "fused"
     check = {"folds": " and ".join(sorted(kinds)), "filtered_accuracy": acc, "chosen": chosen,
              "courses_windows": int(idx.size)}
     return candidates[chosen], solo, check

@@ -154,3 +154,19 @@ def test_auto_folds_hold_out_one_recording_of_the_rarest_terrain_at_a_time():
     assert kind == "time blocks" and folds.max() == 2
     with pytest.raises(ValueError, match="n_folds must be 'auto'"):
         fold_ids(keys, labels, "many")
+
+
+def test_a_sensor_alone_must_beat_the_fusion_on_the_recordings_not_on_one_of_them():
+    from terrainest.fusion import clearly_better
+
+    groups = np.repeat(np.arange(6), 50)
+    fused = np.ones(300, dtype=bool)
+    fused[:50] = False  # the fusion misreads recording 0 ...
+    alone = np.ones(300, dtype=bool)
+    alone[50:60] = False  # ... the sensor alone does better there and a little worse on one
+    assert alone.mean() > fused.mean()
+    assert not clearly_better(alone, fused, groups)  # one recording is no evidence
+    fused = np.ones(300, dtype=bool)
+    fused[::5] = False  # the fusion is wrong on a fifth of every recording
+    assert clearly_better(alone, fused, groups) and not clearly_better(fused, alone, groups)
+    assert not clearly_better(alone, fused, np.zeros(300))  # one recording: never

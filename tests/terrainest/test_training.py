@@ -81,3 +81,8 @@ def test_held_out_models_are_fitted_on_as_many_windows_as_the_deployed_one():
     assert kinds == {"recordings"} and len(_Counting.seen) == 8
     assert max(_Counting.seen) == 50  # 7 recordings x 30 windows of each class held in
     assert len(oof["s"]) == len(y)
+    # "b" recorded once: its run is cut into time blocks, "a"'s runs stay whole
+    keep = (y == "a") | (keys[:, 0] == n_rec)
+    oof, labels, kinds = _out_of_fold({"s": _Counting()}, {"s": (X[keep], y[keep], keys[keep])},
+                                      ("a", "b"), "auto", 50, np.random.default_rng(1))
+    assert kinds == {"recordings and time blocks"} and len(oof["s"]) == keep.sum()
