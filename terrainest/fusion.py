@@ -8,7 +8,7 @@ Pure functions over arrays, used by `terrainest.TerrainEstimator.fit`:
 - `fusion_weights`: the per-sensor tempering exponents that minimise the log loss of the fused
   posterior (coordinate descent over a grid): of the terrain filter's posterior along
   courses of held-out windows when courses are given, else of the per-window posterior;
-- `course_indices` and `filtered_accuracy`: random courses spliced from stretches of held-out
+- `course_indices` and `filtered_hits`: random courses spliced from stretches of held-out
   windows, and the accuracy of the terrain filter over them; a per-window criterion cannot see
   errors that persist along a run (a motor-current model that is wrong about a whole run is
   wrong in every one of its windows), the filter over courses does.
@@ -22,8 +22,8 @@ import numpy as np
 
 from terrainest.filters.hmm import hmm_filter, sticky_transition_matrix
 
-__all__ = ["fold_ids", "fusion_weights", "course_indices", "filtered_accuracy",
-           "filtered_hits", "clearly_better", "WEIGHT_GRID", "SPREAD", "MAX_FOLDS"]
+__all__ = ["fold_ids", "fusion_weights", "course_indices", "filtered_hits", "clearly_better",
+           "WEIGHT_GRID", "SPREAD", "MAX_FOLDS"]
 
 #: Tempering exponents tried per sensor.
 WEIGHT_GRID = (0.0, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0)
@@ -262,13 +262,6 @@ def filtered_hits(L: Mapping[str, np.ndarray], y: np.ndarray, weights: Mapping[s
     return P.argmax(axis=1) == np.asarray(y)[idx]
 
 
-def filtered_accuracy(L: Mapping[str, np.ndarray], y: np.ndarray, weights: Mapping[str, float],
-                      idx: np.ndarray, *, expected_duration: float, dt: float) -> float:
-    """Accuracy of the filtered MAP class over the course `idx` (`filtered_hits`, averaged)."""
-    return float(np.mean(filtered_hits(L, y, weights, idx, expected_duration=expected_duration,
-                                       dt=dt)))
-
-
 def clearly_better(hits: np.ndarray, than: np.ndarray, groups: np.ndarray) -> bool:
     """Whether `hits` beat `than` on the held-out recordings beyond their spread.
 
@@ -292,4 +285,4 @@ def clearly_better(hits: np.ndarray, than: np.ndarray, groups: np.ndarray) -> bo
     d = (np.bincount(inv, weights=np.asarray(hits, dtype=float), minlength=names.size)
          - np.bincount(inv, weights=np.asarray(than, dtype=float), minlength=names.size)) / count
     se = d.std(ddof=1) / np.sqrt(names.size)
-    return bool(d.mean() > SPREAD * se and d.mean() > 0)
+    return bool(d.mean() > SPREAD * se)

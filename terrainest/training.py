@@ -2,14 +2,13 @@
 
 Fusion weights are tempering exponents per sensor, learnt from out-of-fold predictions (folds of
 whole recordings of every terrain that has several, time blocks of a single one:
-`terrainest.fusion`) as the
-exponents that minimise the log loss of the terrain filter's posterior along random courses
-spliced from held-out stretches. A per-window loss cannot see errors that persist along a run
-(a model that is wrong about a whole run is wrong in every one of its windows); weighted for
-single windows such a sensor is over-counted by the filter, which then locks onto a wrong
-terrain. The same courses then check the weights: when one sensor alone is clearly more accurate
-there than the fusion (recording by recording, beyond their spread: `terrainest.fusion.clearly_better`),
-that sensor alone is used.
+`terrainest.fusion`) as the exponents that minimise the log loss of the terrain filter's
+posterior along random courses spliced from held-out stretches. A per-window loss cannot see
+errors that persist along a run (a model that is wrong about a whole run is wrong in every one
+of its windows); weighted for single windows such a sensor is over-counted by the filter, which
+then locks onto a wrong terrain. The same courses then check the weights: when one sensor alone
+is clearly more accurate there than the fusion (recording by recording, beyond their spread:
+`terrainest.fusion.clearly_better`), that sensor alone is used.
 """
 
 from __future__ import annotations

@@ -236,7 +236,7 @@ def _confusion(truth: np.ndarray, pred: np.ndarray, classes: Sequence[str]) -> l
 def _open_set(folder: Any, train: list[int], test: list[int], seed: int) -> dict[str, Any]:
     """Leave each terrain out of training in turn: recall of "new" on it, false "new" elsewhere,
     and how far the estimator's belief off the known terrains separates the two whatever the
-    threshold (`separation` at 5% of the known windows)."""
+    threshold (`separation` at `OPEN_SET_FALSE_RATE` of the known windows)."""
     from terrainest.estimator import TerrainEstimator
 
     runs = folder.runs

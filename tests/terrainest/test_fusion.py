@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from terrainest.filters.hmm import hmm_filter, sticky_transition_matrix
-from terrainest.fusion import (course_indices, filtered_accuracy, filtered_log_loss, fold_ids,
+from terrainest.fusion import (course_indices, filtered_hits, filtered_log_loss, fold_ids,
                                fusion_weights)
 
 
@@ -40,8 +40,8 @@ def test_persistent_errors_are_seen_by_the_filter_not_by_the_window_loss():
     assert per_window(w) > per_window(alone) + 0.03  # here 0.68 vs 0.63
     idx = course_indices(keys, y, step_ms=1500, mean_windows=20, n_windows=4000,
                          random_state=np.random.default_rng(1))
-    fused = filtered_accuracy(L, y, w, idx, expected_duration=30.0, dt=1.5)
-    a_alone = filtered_accuracy(L, y, alone, idx, expected_duration=30.0, dt=1.5)
+    fused = filtered_hits(L, y, w, idx, expected_duration=30.0, dt=1.5).mean()
+    a_alone = filtered_hits(L, y, alone, idx, expected_duration=30.0, dt=1.5).mean()
     assert a_alone > fused + 0.01  # here 0.82 vs 0.80: b's wrong runs drag the fusion down
 
 
@@ -53,7 +53,7 @@ def test_weights_learnt_on_courses_discount_the_sensor_whose_errors_persist():
     per_window = fusion_weights(L, y)
     on_courses = fusion_weights(L, y, course=idx, transition=A)
     assert on_courses["b"] < per_window["b"]  # here 0.1 against 0.35
-    acc = {name: filtered_accuracy(L, y, w, idx, expected_duration=30.0, dt=1.5)
+    acc = {name: filtered_hits(L, y, w, idx, expected_duration=30.0, dt=1.5).mean()
            for name, w in (("window", per_window), ("courses", on_courses))}
     assert acc["courses"] > acc["window"] + 0.01
     with pytest.raises(ValueError, match="transition"):
